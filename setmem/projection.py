@@ -1,0 +1,139 @@
+"""Euclidean projection onto an ellipsoid (closest point and distance).
+
+For ``q`` outside ``E(c, Q)``, write ``Q = V diag(w) V^T`` and ``z = V^T (q - c)``.
+The KKT conditions of ``min |x - q|^2 s.t. (x-c)^T Q^-1 (x-c) <= 1`` give, in the
+eigenbasis, ``y_j = w_j z_j / (w_j + t)`` with the multiplier ``t > 0`` the
+unique positive root of the secular equation
+
+.. math::  \\phi(t) = \\sum_j \\frac{w_j z_j^2}{(w_j + t)^2} = 1 .
+
+``phi`` is decreasing and convex on ``t >= 0``; we run Newton on
+``F(t) = phi(t)^{-1/2} - 1``, which is exactly linear for one axis and nearly
+linear in general, safeguarded by the bracket
+``max(0, h - w_max) <= t <= h``, ``h = sqrt(sum_j w_j z_j^2)``.  Axes with
+``w_j = 0`` (degenerate shapes) have ``y_j = 0``; when ``phi(0) <= 1`` the
+answer is the orthogonal projection on the affine hull (``t = 0``).
+
+The same projection is also posed as a second-order cone program,
+``min_u |c + L u - q|  s.t. |u| <= 1``, built once per dimension in cvxpy and
+re-solved with Clarabel (``method="socp"``), as an independent reference.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import cvxpy as cp
+import numpy as np
+
+__all__ = ["closest_point", "secular_multiplier"]
+
+_NEWTON_MAX_ITER = 100
+_NEWTON_RTOL = 4e-16
+# The optimum is flat along the boundary, so the solution is only accurate to
+# ~sqrt(gap): ask Clarabel for a tight gap.
+_TIGHT = dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, tol_ktratio=1e-8)
+
+
+def secular_multiplier(w, Z):
+    """Positive root ``t`` of ``sum_j w_j z_j^2 / (w_j + t)^2 = 1`` per row of ``Z``.
+
+    Parameters
+    ----------
+    w : ndarray, shape (d,)
+        Non-negative eigenvalues of the shape matrix.
+    Z : ndarray, shape (m, d)
+        Query points in the eigenbasis, relative to the centre.
+
+    Returns
+    -------
+    ndarray, shape (m,)
+        ``t >= 0``; ``t = 0`` where ``phi(0) <= 1`` (the point projects onto
+        the affine hull inside the set).
+    """
+    w = np.asarray(w, dtype=float)
+    pos = w > 0
+    wz2 = w[pos] * Z[:, pos] ** 2
+    t = np.zeros(Z.shape[0])
+    if not np.any(pos):
+        return t
+    phi0 = np.sum(Z[:, pos] ** 2 / w[pos], axis=1)
+    active = phi0 > 1.0
+    if not np.any(active):
+        return t
+    wp = w[pos]
+    A = wz2[active]
+    hi = np.sqrt(np.sum(A, axis=1))
+    lo = np.maximum(hi - wp[-1], 0.0)
+    x = 0.5 * (lo + hi)
+    for _ in range(_NEWTON_MAX_ITER):
+        den = wp + x[:, None]
+        phi = np.sum(A / den**2, axis=1)
+        dphi = -2.0 * np.sum(A / den**3, axis=1)
+        F = phi**-0.5 - 1.0
+        dF = -0.5 * phi**-1.5 * dphi
+        # F increases in t: shrink the bracket by the sign of F
+        lo = np.where(F < 0, x, lo)
+        hi = np.where(F > 0, x, hi)
+        step = F / dF
+        new = x - step
+        outside = ~((new > lo) & (new < hi))
+        new = np.where(outside, 0.5 * (lo + hi), new)
+        done = np.abs(new - x) <= _NEWTON_RTOL * np.maximum(x, 1e-300)
+        x = new
+        if np.all(done | (hi - lo <= _NEWTON_RTOL * hi)):
+            break
+    t[active] = x
+    return t
+
+
+def _closest_newton(E, Q):
+    w, V = E.eig
+    Z = (Q - E.center) @ V
+    t = secular_multiplier(w, Z)
+    Y = np.where(w > 0, w * Z / (w + t[:, None]), 0.0)
+    P = E.center + Y @ V.T
+    # points already inside are their own projection (exactly)
+    inside = E.contains(Q, tol=0.0)
+    P[inside] = Q[inside]
+    return P
+
+
+@functools.lru_cache(maxsize=None)
+def _projection_socp(dim):
+    """Parametrised SOCP ``min |L u + r|^2 s.t. |u| <= 1`` for one dimension (DPP).
+
+    The squared objective keeps the solver accurate when ``q`` is inside (a
+    zero optimum of the non-smooth norm is only found to ~sqrt(tolerance)).
+    """
+    u = cp.Variable(dim)
+    L = cp.Parameter((dim, dim))
+    r = cp.Parameter(dim)
+    problem = cp.Problem(cp.Minimize(cp.sum_squares(L @ u + r)), [cp.norm(u) <= 1])
+    assert problem.is_dpp()
+    return problem, u, L, r
+
+
+def _closest_socp(E, Q):
+    problem, u, L, r = _projection_socp(E.dim)
+    L.value = E.sqrt_shape
+    P = np.empty_like(Q)
+    for k, q in enumerate(Q):
+        r.value = E.center - q
+        problem.solve(solver=cp.CLARABEL, **_TIGHT)
+        if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or u.value is None:
+            raise RuntimeError(f"projection SOCP failed with status {problem.status!r}")
+        P[k] = E.center + L.value @ u.value
+    return P
+
+
+def closest_point(E, Q, method="newton"):
+    """Closest points of ``E`` to the rows of ``Q`` (``(m, d)`` -> ``(m, d)``).
+
+    See the module docstring for the methods ``"newton"`` and ``"socp"``.
+    """
+    if method == "newton":
+        return _closest_newton(E, Q)
+    if method == "socp":
+        return _closest_socp(E, Q)
+    raise ValueError(f"method must be 'newton' or 'socp', got {method!r}")
