@@ -15,3 +15,19 @@ __all__ = [
     "SetMembershipError",
     "SolverFallbackWarning",
 ]
+
+from .outer import (  # noqa: E402
+    METHODS,
+    Measurement,
+    intersection,
+    minkowski_sum,
+    predict,
+    predict_update,
+    update,
+)
+
+__all__ += ["METHODS", "Measurement", "intersection", "minkowski_sum", "predict", "predict_update", "update"]
+
+from .filter import SetMembershipFilter  # noqa: E402
+
+__all__ += ["SetMembershipFilter"]

@@ -1,0 +1,205 @@
+"""Closed-form outer ellipsoids: the classic one-parameter families.
+
+Minkowski sum (Schweppe; Kurzhanski & Valyi; Maksarov & Norton).  For every
+``p > 0``
+
+.. math::  E(c_1 + c_2,\\; (1 + 1/p) Q_1 + (1 + p) Q_2) \\supseteq E_1 + E_2 .
+
+The trace-optimal parameter is ``p = sqrt(tr Q1 / tr Q2)``.  The
+determinant-optimal one minimises ``log det Q(p)``; with ``lambda_j`` the
+generalised eigenvalues of ``(Q1, Q2)``,
+``log det Q(p) = n log(1+p) - n log p + sum_j log(lambda_j + p) + const``,
+whose minimiser is the positive root of ``sum_j 1/(lambda_j+p) = n/(p(1+p))``
+and lies in ``[sqrt(lambda_min), sqrt(lambda_max)]``.
+
+Intersection (Schweppe; Fogel & Huang; Kahan).  For a base ellipsoid ``E``
+and a quadric ``{x | x^T P x - 2 b^T x + beta <= 1}`` (another ellipsoid, or a
+measurement strip), every convex combination of the two inequalities,
+``lambda in [0, 1]``, is an ellipsoid containing the intersection:
+``X = (1-lambda) P_E + lambda P``, ``c = X^-1((1-lambda) b_E + lambda b)``,
+``k = 1 - (1-lambda) beta_E - lambda beta + c^T X c``, ``Q = k X^-1``.  A
+``k <= 0`` proves the intersection empty.  We compute in the base's own
+coordinates ``x = c_E + L u`` (``Q_E = L L^T``), where ``E`` is the unit ball
+and the quadric is diagonalised, so each ``lambda`` costs ``O(n)`` and a flat
+base (a point, a segment) is handled exactly.  The scalar parameter is found
+by a vectorised zooming grid search (``k`` is convex in ``lambda``; the
+volume and trace objectives are unimodal in the cases we test against dense
+scans).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .ellipsoid import Ellipsoid
+from .errors import EmptyIntersectionError
+from .quadric import Quadric
+
+__all__ = ["minkowski_pair", "intersection_pair", "CRITERIA"]
+
+CRITERIA = ("volume", "trace")
+_EPS = np.finfo(float).eps
+_ZOOM_POINTS = 17
+_ZOOM_ROUNDS = 8
+
+
+def _zoom_minimize(fun, lo, hi):
+    """Minimise a unimodal ``fun`` (vectorised over a grid) on ``[lo, hi]``.
+
+    Each round evaluates ``_ZOOM_POINTS`` points and keeps the two cells
+    around the best one: the bracket shrinks by 8x a round.
+    Returns ``(argmin, min)``; ``min`` is ``inf`` when ``fun`` is nowhere finite.
+    """
+    best_x, best_v = lo, np.inf
+    for _ in range(_ZOOM_ROUNDS):
+        grid = np.linspace(lo, hi, _ZOOM_POINTS)
+        vals = fun(grid)
+        i = int(np.argmin(vals))
+        if vals[i] < best_v:
+            best_x, best_v = grid[i], vals[i]
+        lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, _ZOOM_POINTS - 1)]
+    return best_x, best_v
+
+
+def _check_criterion(criterion):
+    if criterion not in CRITERIA:
+        raise ValueError(f"criterion must be one of {CRITERIA}, got {criterion!r}")
+
+
+# ----------------------------------------------------------------------------
+# Minkowski sum
+def minkowski_parameter(Q1, Q2, criterion="volume"):
+    """Optimal ``p`` of the family ``(1+1/p) Q1 + (1+p) Q2`` (both shapes non-zero)."""
+    _check_criterion(criterion)
+    t1, t2 = float(np.trace(Q1)), float(np.trace(Q2))
+    p_trace = np.sqrt(t1 / t2)
+    if criterion == "trace":
+        return p_trace
+    n = Q1.shape[0]
+    w2, V2 = np.linalg.eigh(Q2)
+    w1 = np.linalg.eigvalsh(Q1)
+    if w2[0] > 1e-12 * w2[-1]:
+        lam = _generalised_eigenvalues(Q1, w2, V2)
+    elif w1[0] > 1e-12 * w1[-1]:
+        # swap the roles: (1+1/p) Q1 + (1+p) Q2 = p'-family of (Q2, Q1) with p' = 1/p
+        return 1.0 / minkowski_parameter(Q2, Q1, "volume")
+    else:
+        return _minkowski_singular(Q1, Q2, p_trace)
+    lam_max = max(float(lam[-1]), 1e-300)
+    lo = np.log(np.sqrt(max(float(lam[0]), 1e-18 * lam_max))) - 0.1
+    hi = np.log(np.sqrt(lam_max)) + 0.1
+
+    def logdet(logp):
+        p = np.exp(logp)[:, None]
+        return np.sum(np.log(lam + p), axis=1) + n * (np.log1p(p[:, 0]) - logp)
+
+    logp, _ = _zoom_minimize(logdet, lo, hi)
+    return float(np.exp(logp))
+
+
+def _generalised_eigenvalues(Q1, w2, V2):
+    """Eigenvalues of ``Q2^{-1/2} Q1 Q2^{-1/2}`` (ascending, clipped at 0)."""
+    W = V2 / np.sqrt(w2)
+    return np.maximum(np.linalg.eigvalsh(W.T @ Q1 @ W), 0.0)
+
+
+def _minkowski_singular(Q1, Q2, p_trace):
+    """Both shapes singular: minimise ``log det Q(p)`` directly (stacked slogdet)."""
+
+    def logdet(logp):
+        p = np.exp(logp)[:, None, None]
+        sign, val = np.linalg.slogdet((1.0 + 1.0 / p) * Q1 + (1.0 + p) * Q2)
+        return np.where(sign > 0, val, np.inf)
+
+    c = np.log(p_trace)
+    logp, v = _zoom_minimize(logdet, c - 12.0, c + 12.0)
+    return float(np.exp(logp)) if np.isfinite(v) else p_trace  # flat sum: volume is 0 for all p
+
+
+def minkowski_pair(E1, E2, criterion="volume"):
+    """Outer ellipsoid of ``E1 + E2`` from the closed-form family (see module doc)."""
+    c = E1.center + E2.center
+    if not np.any(E2.shape):
+        return Ellipsoid._trusted(c, E1.shape)
+    if not np.any(E1.shape):
+        return Ellipsoid._trusted(c, E2.shape)
+    p = minkowski_parameter(E1.shape, E2.shape, criterion)
+    return Ellipsoid._trusted(c, (1.0 + 1.0 / p) * E1.shape + (1.0 + p) * E2.shape)
+
+
+# ----------------------------------------------------------------------------
+# Intersection
+def _base_frame(E):
+    """``x = c + L u`` with ``L = V_r diag(sqrt w_r)`` (n, r) on the non-flat axes of ``E``."""
+    w, V = E.eig
+    keep = w > 0
+    return V[:, keep] * np.sqrt(w[keep])
+
+
+def intersection_pair(E, other, criterion="volume"):
+    """Outer ellipsoid of ``E ∩ other`` from the Fogel-Huang family.
+
+    Parameters
+    ----------
+    E : Ellipsoid
+        Base set (bounded; may be flat).
+    other : Ellipsoid or Quadric
+        Second set; a :class:`~setmem.quadric.Quadric` may be unbounded (a strip).
+    criterion : {"volume", "trace"}
+
+    Raises
+    ------
+    EmptyIntersectionError
+        When some member of the family has ``k < 0`` (a proof of emptiness).
+    """
+    _check_criterion(criterion)
+    quad = other if isinstance(other, Quadric) else Quadric.from_ellipsoid(other)
+    L = _base_frame(E)
+    if L.shape[1] == 0:  # the base is a point: it is its own intersection, if it is in
+        if quad.value(E.center)[0] > 1e-9 * max(1.0, abs(quad.beta)):
+            raise EmptyIntersectionError("the sets do not intersect (the point lies outside)")
+        return E
+    qu = quad.pullback(L, E.center)
+    gam, U = np.linalg.eigh(qu.P)
+    gam = np.maximum(gam, 0.0)
+    bq = U.T @ qu.b  # linear term, in the diagonalising frame
+    beta = qu.beta
+    omega = (L**2).sum(axis=0) @ U**2 if criterion == "trace" else None  # |L U e_j|^2
+
+    def parts(lams):
+        lam = lams[:, None]
+        x = (1.0 - lam) + lam * gam  # eigenvalues of X(lambda), (m, r)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.sum(np.where(bq != 0, bq**2 / x, 0.0), axis=1)
+            k = 1.0 - lams * beta + lams**2 * s
+        return x, k
+
+    def k_of(lams):
+        x, k = parts(lams)
+        return np.where(np.all(x > 0, axis=1), k, np.inf)
+
+    _, k_min = _zoom_minimize(k_of, 0.0, 1.0)
+    if k_min < 0:
+        raise EmptyIntersectionError(f"the sets do not intersect (certificate k = {k_min:.3g} < 0)")
+
+    def objective(lams):
+        x, k = parts(lams)
+        ok = np.all(x > 0, axis=1) & (k > 0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if criterion == "volume":
+                val = x.shape[1] * np.log(k) - np.sum(np.log(x), axis=1)
+            else:
+                val = np.log(k) + np.log(np.sum(omega / x, axis=1))
+        return np.where(ok, val, np.inf)
+
+    lam, v = _zoom_minimize(objective, 0.0, 1.0)
+    if not np.isfinite(v):  # only a single point in common: k == 0 at the optimum
+        lam = 0.0
+    x = (1.0 - lam) + lam * gam
+    uc = lam * bq / x
+    s = float(np.sum(bq**2 / x))
+    k = 1.0 - lam * beta + lam**2 * s
+    # inflate k by a bound on its rounding error so the guarantee holds in floating point
+    k += 8 * _EPS * (1.0 + abs(lam * beta) + lam**2 * s)
+    M = L @ U
+    return Ellipsoid._trusted(E.center + M @ uc, (M * (k / x)) @ M.T)

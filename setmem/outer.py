@@ -1,0 +1,358 @@
+"""Outer ellipsoids of sums, intersections and filter steps: the public operations.
+
+Every function returns an :class:`~setmem.Ellipsoid` that is guaranteed to
+contain the exact set, with ``method``
+
+- ``"sdp"``: the minimum-volume bound of the S-procedure (:mod:`setmem.sdp`),
+  all sets at once, certified from the solver's multipliers;
+- ``"volume"``: the closed-form family with the determinant-optimal parameter;
+- ``"trace"``: the closed-form family with the trace-optimal parameter.
+
+With more than two sets the closed forms are applied pairwise, left to right.
+When an SDP is not solved to optimality the closed form (``"volume"``) is
+returned instead, with a :class:`~setmem.SolverFallbackWarning`.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import NamedTuple
+
+import numpy as np
+
+from .closed_form import intersection_pair, minkowski_pair
+from .ellipsoid import Ellipsoid
+from .errors import EmptyIntersectionError, SolverFallbackWarning
+from .quadric import Quadric
+from .sdp import certified_image, outer_image_problem
+
+__all__ = [
+    "METHODS",
+    "Measurement",
+    "minkowski_sum",
+    "intersection",
+    "predict",
+    "update",
+    "predict_update",
+]
+
+METHODS = ("sdp", "volume", "trace")
+
+
+class Measurement(NamedTuple):
+    """A bounded-noise measurement ``y = C x + v`` with ``v`` in ``noise``.
+
+    Attributes
+    ----------
+    y : array_like, shape (m,)
+    noise : Ellipsoid
+        Noise set in ``R^m`` (usually centred at 0).
+    C : array_like, shape (m, n), optional
+        Output matrix; ``None`` means the identity (``m == n``).
+    """
+
+    y: np.ndarray
+    noise: Ellipsoid
+    C: np.ndarray | None = None
+
+
+# ----------------------------------------------------------------------------
+# validation
+def _check_method(method):
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+
+
+def _check_ellipsoids(sets, name="sets"):
+    if len(sets) < 1:
+        raise ValueError(f"{name}: need at least one ellipsoid")
+    for k, E in enumerate(sets):
+        if not isinstance(E, Ellipsoid):
+            raise TypeError(f"{name}[{k}] must be an Ellipsoid, got {type(E).__name__}")
+    d = sets[0].dim
+    for k, E in enumerate(sets):
+        if E.dim != d:
+            raise ValueError(f"{name}: dimension mismatch, set 0 is {d}-D but set {k} is {E.dim}-D")
+
+
+def _matrix(M, rows, cols, name):
+    M = np.asarray(M, dtype=float)
+    if M.ndim != 2 or (rows is not None and M.shape[0] != rows) or (cols is not None and M.shape[1] != cols):
+        want = f"({'k' if rows is None else rows}, {'k' if cols is None else cols})"
+        raise ValueError(f"{name} must be a {want} matrix, got shape {M.shape}")
+    if not np.all(np.isfinite(M)):
+        raise ValueError(f"{name} contains NaN or infinite entries")
+    return M
+
+
+def _measurement_quadric(meas, n, k=0):
+    """Validate one measurement and return its quadric in the state space ``R^n``."""
+    if not isinstance(meas, Measurement):
+        if not isinstance(meas, (tuple, list)) or len(meas) not in (2, 3):
+            raise TypeError(f"measurement {k} must be a Measurement or a (y, noise[, C]) tuple")
+        meas = Measurement(*meas)
+    y = np.asarray(meas.y, dtype=float)
+    if y.ndim != 1:
+        raise ValueError(f"measurement {k}: y must be a vector, got shape {y.shape}")
+    if not np.all(np.isfinite(y)):
+        raise ValueError(f"measurement {k}: y contains NaN or infinite entries")
+    if not isinstance(meas.noise, Ellipsoid):
+        raise TypeError(f"measurement {k}: noise must be an Ellipsoid, got {type(meas.noise).__name__}")
+    m = y.shape[0]
+    if meas.noise.dim != m:
+        raise ValueError(f"measurement {k}: y has length {m} but the noise set is {meas.noise.dim}-D")
+    if meas.C is None:
+        if m != n:
+            raise ValueError(f"measurement {k}: y has length {m} != state dimension {n}; pass C ({m} x {n})")
+        C = np.eye(n)
+    else:
+        C = _matrix(meas.C, m, n, f"measurement {k}: C")
+    return Quadric.from_measurement(y, meas.noise, C)
+
+
+def _measurements(measurements, n):
+    if isinstance(measurements, Measurement) or (
+        isinstance(measurements, tuple) and len(measurements) in (2, 3) and isinstance(measurements[1], Ellipsoid)
+    ):
+        measurements = [measurements]
+    quads = [_measurement_quadric(mk, n, k) for k, mk in enumerate(measurements)]
+    if not quads:
+        raise ValueError("need at least one measurement")
+    return quads
+
+
+# ----------------------------------------------------------------------------
+# the SDP route
+def _frame(T, t):
+    """Whitening frame of the image ``T z + t``: returns ``(W, B)`` with ``T = B W T``.
+
+    ``S = T T^T = U diag(sigma) U^T``; on its range, ``W = diag(sigma^-1/2) U^T``
+    normalises the image to unit scale and ``B = U diag(sigma^1/2)`` maps back.
+    """
+    sigma, U = np.linalg.eigh(T @ T.T)
+    keep = sigma > 1e-13 * max(float(sigma[-1]), 0.0)
+    Ur, sr = U[:, keep], np.sqrt(sigma[keep])
+    return (Ur / sr).T, Ur * sr
+
+
+def _sdp_outer_image(T, t, quadrics, fallback):
+    """Outer ellipsoid of ``{T z + t | f_k(z) <= 0}`` by the S-procedure SDP.
+
+    ``quadrics`` are ``(P, q, s)`` with ``f(z) = z^T P z - 2 q^T z + s``.
+    ``fallback()`` returns the closed-form answer (used, with a warning, when
+    the solver does not certify optimality).
+    """
+    W, B = _frame(T, t)
+    r = W.shape[0]
+    if r == 0:  # the image is a single point
+        return Ellipsoid.point(t)
+    Tn = W @ T
+    problem = outer_image_problem(T.shape[1], r, len(quadrics))
+    res = problem.solve(Tn, quadrics)
+    cert = None if res.tau is None else certified_image(Tn, quadrics, res.tau)
+    if cert is not None and cert[2] < 0:
+        raise EmptyIntersectionError(f"the sets do not intersect (S-procedure certificate kappa = {cert[2]:.3g})")
+    if res.optimal and cert is not None:
+        y0, Sy, _ = cert
+        return Ellipsoid._trusted(t + B @ y0, B @ Sy @ B.T)
+    closed = fallback()  # may raise EmptyIntersectionError, which is then the answer
+    warnings.warn(
+        f"SDP status {res.status!r} is not certified optimal; using the closed form instead",
+        SolverFallbackWarning,
+        stacklevel=3,
+    )
+    if cert is not None:
+        candidate = Ellipsoid._trusted(t + B @ cert[0], B @ cert[1] @ B.T)
+        if candidate.volume < closed.volume:
+            return candidate  # still guaranteed: any tau >= 0 gives an outer bound
+    return closed
+
+
+def _ball_constraint(m, block):
+    """``|u_block|^2 - 1 <= 0`` as a quadric in ``R^m``; ``block`` a slice."""
+    P = np.zeros((m, m))
+    P[block, block] = np.eye(block.stop - block.start)
+    return P, np.zeros(m), -1.0
+
+
+def _as_z(quad, T, t):
+    """A state-space quadric pulled back to ``z`` (``x = T z + t``), as ``(P, q, s)``."""
+    pq = quad.pullback(T, t)
+    return pq.P, pq.b, pq.beta - 1.0
+
+
+def _frame_of(E):
+    w, V = E.eig
+    keep = w > 0
+    return V[:, keep] * np.sqrt(w[keep])
+
+
+# ----------------------------------------------------------------------------
+# public operations
+def minkowski_sum(E1, E2, *more, method="sdp"):
+    """Outer ellipsoid of the Minkowski sum ``E1 + E2 (+ ...)``.
+
+    Parameters
+    ----------
+    E1, E2, *more : Ellipsoid
+        Summands of one dimension ``d`` (flat ones, e.g. points, allowed).
+    method : {"sdp", "volume", "trace"}
+
+    Returns
+    -------
+    Ellipsoid
+        Contains ``{x_1 + x_2 + ... | x_k in E_k}``.
+    """
+    _check_method(method)
+    sets = [E1, E2, *more]
+    _check_ellipsoids(sets)
+    if method != "sdp":
+        out = sets[0]
+        for E in sets[1:]:
+            out = minkowski_pair(out, E, method)
+        return out
+    t = sum(E.center for E in sets)
+    frames = [_frame_of(E) for E in sets]
+    frames = [L for L in frames if L.shape[1] > 0]
+    if len(frames) <= 1:  # at most one non-point summand: the sum is exact
+        return Ellipsoid._trusted(t, sum(E.shape for E in sets))
+    T = np.hstack(frames)
+    m = T.shape[1]
+    quadrics, start = [], 0
+    for L in frames:
+        quadrics.append(_ball_constraint(m, slice(start, start + L.shape[1])))
+        start += L.shape[1]
+
+    def fallback():
+        return minkowski_sum(*sets, method="volume")
+
+    return _sdp_outer_image(T, t, quadrics, fallback)
+
+
+def _intersection_sdp(base, quads, fallback):
+    L = _frame_of(base)
+    if L.shape[1] == 0:
+        return fallback()  # a point: the closed form decides membership exactly
+    m = L.shape[1]
+    quadrics = [(np.eye(m), np.zeros(m), -1.0)] + [_as_z(q, L, base.center) for q in quads]
+    return _sdp_outer_image(L, base.center, quadrics, fallback)
+
+
+def intersection(E1, E2, *more, method="sdp"):
+    """Outer ellipsoid of ``E1 ∩ E2 (∩ ...)``.
+
+    The SDP takes all sets at once; the closed forms intersect pairwise.
+
+    Raises
+    ------
+    EmptyIntersectionError
+        If the sets are proved to have no common point.
+    """
+    _check_method(method)
+    sets = [E1, E2, *more]
+    _check_ellipsoids(sets)
+    return _intersect(sets[0], [Quadric.from_ellipsoid(E) for E in sets[1:]], method)
+
+
+def _intersect(base, quads, method):
+    def pairwise(criterion):
+        out = base
+        for q in quads:
+            out = intersection_pair(out, q, criterion)
+        return out
+
+    if method != "sdp":
+        return pairwise(method)
+    return _intersection_sdp(base, quads, lambda: pairwise("volume"))
+
+
+def _dynamics(E, disturbance, A, B):
+    n = E.dim
+    A = np.eye(n) if A is None else _matrix(A, n, n, "A")
+    if not isinstance(disturbance, Ellipsoid):
+        raise TypeError(f"disturbance must be an Ellipsoid, got {type(disturbance).__name__}")
+    if B is None:
+        if disturbance.dim != n:
+            raise ValueError(
+                f"the disturbance set is {disturbance.dim}-D but the state is {n}-D; pass B ({n} x {disturbance.dim})"
+            )
+        B = np.eye(n)
+    else:
+        B = _matrix(B, n, disturbance.dim, "B")
+    return A, B
+
+
+def predict(E, disturbance, A=None, B=None, method="sdp"):
+    """Outer ellipsoid of the reachable set ``{A x + B w | x in E, w in disturbance}``.
+
+    Parameters
+    ----------
+    E : Ellipsoid, dim n
+    disturbance : Ellipsoid, dim k (``k = n`` when ``B`` is omitted)
+    A : (n, n) array, optional (identity)
+    B : (n, k) array, optional (identity)
+    method : {"sdp", "volume", "trace"}
+    """
+    _check_method(method)
+    _check_ellipsoids([E], "E")
+    A, B = _dynamics(E, disturbance, A, B)
+    return minkowski_sum(E.affine(A), disturbance.affine(B), method=method)
+
+
+def update(E, measurements, method="sdp"):
+    """Outer ellipsoid of ``E ∩ {x | y_j - C_j x in noise_j}`` over all measurements.
+
+    ``measurements`` is a :class:`Measurement` / ``(y, noise[, C])`` tuple, or a
+    list of them; ``C`` may be rectangular (``m x n``).
+    """
+    _check_method(method)
+    _check_ellipsoids([E], "E")
+    return _intersect(E, _measurements(measurements, E.dim), method)
+
+
+def predict_update(E, disturbance, measurements, A=None, B=None, method="sdp", C=None):
+    """Fused step: outer ellipsoid of ``(A E + B W) ∩ M_1 ∩ ... ∩ M_k`` from one SDP.
+
+    The S-procedure runs on ``z = (u_E, u_W)`` (``x+ = A(c_E + L_E u_E) +
+    B(c_W + L_W u_W)``) with the measurement constraints pulled back to ``z``,
+    so the predicted set is never replaced by an outer ellipsoid before the
+    update: the answer is never larger than :func:`predict` then
+    :func:`update`.  With ``method="volume"``/``"trace"`` the two closed-form
+    steps are chained.  ``C`` is the default output matrix of measurements
+    given as ``(y, noise)`` pairs.
+    """
+    _check_method(method)
+    _check_ellipsoids([E], "E")
+    A, B = _dynamics(E, disturbance, A, B)
+    if C is not None:
+        C = _matrix(C, None, E.dim, "C")
+        measurements = [measurements] if isinstance(measurements, (Measurement, tuple)) and len(measurements) in (2, 3) and isinstance(measurements[1], Ellipsoid) else measurements
+        measurements = [m if (isinstance(m, Measurement) and m.C is not None) or len(m) == 3 else Measurement(m[0], m[1], C) for m in measurements]
+    quads = _measurements(measurements, E.dim)
+    if method != "sdp":
+        return _intersect(predict(E, disturbance, A, B, method), quads, method)
+    LE, LW = _frame_of(E), _frame_of(disturbance)
+    T = np.hstack([A @ LE, B @ LW])
+    t = A @ E.center + B @ disturbance.center
+    m = T.shape[1]
+
+    def fallback():
+        return _intersect(predict(E, disturbance, A, B, "volume"), quads, "volume")
+
+    if m == 0 or np.linalg.matrix_rank(T) < E.dim:
+        # a flat prediction: the intersection route works in the prediction's own frame
+        return _intersect(predict(E, disturbance, A, B, "sdp"), quads, "sdp")
+    rE = LE.shape[1]
+    quadrics = []
+    if rE:
+        quadrics.append(_ball_constraint(m, slice(0, rE)))
+    if LW.shape[1]:
+        quadrics.append(_ball_constraint(m, slice(rE, m)))
+    quadrics += [_as_z(q, T, t) for q in quads]
+    return _sdp_outer_image(T, t, quadrics, fallback)
+
+
+def volume_ratio(E, F):
+    """``vol(E) / vol(F)`` computed from log-determinants (safe for tiny sets)."""
+    return math.exp(0.5 * (np.linalg.slogdet(E.shape)[1] - np.linalg.slogdet(F.shape)[1]))
