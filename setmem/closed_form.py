@@ -39,20 +39,21 @@ __all__ = ["minkowski_pair", "intersection_pair", "CRITERIA"]
 
 CRITERIA = ("volume", "trace")
 _EPS = np.finfo(float).eps
-_ZOOM_POINTS = 17
-_ZOOM_ROUNDS = 8
+_ZOOM_POINTS = 65
+_ZOOM_ROUNDS = 4
+_UNIT_GRID = np.linspace(0.0, 1.0, _ZOOM_POINTS)
 
 
 def _zoom_minimize(fun, lo, hi):
     """Minimise a unimodal ``fun`` (vectorised over a grid) on ``[lo, hi]``.
 
     Each round evaluates ``_ZOOM_POINTS`` points and keeps the two cells
-    around the best one: the bracket shrinks by 8x a round.
+    around the best one: the bracket shrinks by 32x a round.
     Returns ``(argmin, min)``; ``min`` is ``inf`` when ``fun`` is nowhere finite.
     """
     best_x, best_v = lo, np.inf
     for _ in range(_ZOOM_ROUNDS):
-        grid = np.linspace(lo, hi, _ZOOM_POINTS)
+        grid = lo + (hi - lo) * _UNIT_GRID
         vals = fun(grid)
         i = int(np.argmin(vals))
         if vals[i] < best_v:
@@ -119,12 +120,14 @@ def _minkowski_singular(Q1, Q2, p_trace):
 def minkowski_pair(E1, E2, criterion="volume"):
     """Outer ellipsoid of ``E1 + E2`` from the closed-form family (see module doc)."""
     c = E1.center + E2.center
-    if not np.any(E2.shape):
-        return Ellipsoid._trusted(c, E1.shape)
-    if not np.any(E1.shape):
-        return Ellipsoid._trusted(c, E2.shape)
-    p = minkowski_parameter(E1.shape, E2.shape, criterion)
-    return Ellipsoid._trusted(c, (1.0 + 1.0 / p) * E1.shape + (1.0 + p) * E2.shape)
+    Q1, Q2 = E1.shape, E2.shape
+    t1, t2 = Q1.trace(), Q2.trace()  # PSD: a zero trace is a point
+    if t2 == 0.0:
+        return Ellipsoid._trusted(c, Q1)
+    if t1 == 0.0:
+        return Ellipsoid._trusted(c, Q2)
+    p = (t1 / t2) ** 0.5 if criterion == "trace" else minkowski_parameter(Q1, Q2, criterion)
+    return Ellipsoid._trusted(c, (1.0 + 1.0 / p) * Q1 + (1.0 + p) * Q2)
 
 
 # ----------------------------------------------------------------------------
@@ -166,38 +169,36 @@ def intersection_pair(E, other, criterion="volume"):
     beta = qu.beta
     omega = (L**2).sum(axis=0) @ U**2 if criterion == "trace" else None  # |L U e_j|^2
 
-    def parts(lams):
-        lam = lams[:, None]
-        x = (1.0 - lam) + lam * gam  # eigenvalues of X(lambda), (m, r)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = np.sum(np.where(bq != 0, bq**2 / x, 0.0), axis=1)
-            k = 1.0 - lams * beta + lams**2 * s
-        return x, k
-
-    def k_of(lams):
-        x, k = parts(lams)
-        return np.where(np.all(x > 0, axis=1), k, np.inf)
-
-    _, k_min = _zoom_minimize(k_of, 0.0, 1.0)
-    if k_min < 0:
-        raise EmptyIntersectionError(f"the sets do not intersect (certificate k = {k_min:.3g} < 0)")
+    bq2 = bq**2
+    r = gam.shape[0]
+    # X(1) = diag(gam) is singular for a strip: stay just inside lambda < 1 then
+    lam_hi = 1.0 if gam[0] > 0 else 1.0 - 1e-12
+    seen_negative = []
 
     def objective(lams):
-        x, k = parts(lams)
-        ok = np.all(x > 0, axis=1) & (k > 0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            if criterion == "volume":
-                val = x.shape[1] * np.log(k) - np.sum(np.log(x), axis=1)
-            else:
-                val = np.log(k) + np.log(np.sum(omega / x, axis=1))
-        return np.where(ok, val, np.inf)
+        lam = lams[:, None]
+        x = 1.0 + lam * (gam - 1.0)  # eigenvalues of X(lambda) > 0, shape (m, r)
+        k = 1.0 - lams * beta + lams**2 * (bq2 / x).sum(axis=1)
+        k_min = k.min()
+        if k_min < 0:
+            seen_negative.append(float(k_min))
+        logk = np.log(np.where(k > 0, k, np.inf))  # k <= 0: not an ellipsoid, +inf
+        if criterion == "volume":
+            return r * logk - np.log(x).sum(axis=1)
+        return logk + np.log((omega / x).sum(axis=1))
 
-    lam, v = _zoom_minimize(objective, 0.0, 1.0)
+    # Both objectives fall to -inf where k -> 0+, so when the sets are disjoint
+    # (k < 0 on a sub-interval, k being convex) the zoom runs into that interval.
+    lam, v = _zoom_minimize(objective, 0.0, lam_hi)
+    if seen_negative:
+        raise EmptyIntersectionError(
+            f"the sets do not intersect (certificate k = {min(seen_negative):.3g} < 0)"
+        )
     if not np.isfinite(v):  # only a single point in common: k == 0 at the optimum
         lam = 0.0
     x = (1.0 - lam) + lam * gam
     uc = lam * bq / x
-    s = float(np.sum(bq**2 / x))
+    s = float(np.sum(bq2 / x))
     k = 1.0 - lam * beta + lam**2 * s
     # inflate k by a bound on its rounding error so the guarantee holds in floating point
     k += 8 * _EPS * (1.0 + abs(lam * beta) + lam**2 * s)

@@ -114,9 +114,13 @@ class Ellipsoid:
     def _trusted(cls, center, shape, eig=None):
         """Build without validation: for results that are PSD by construction."""
         self = object.__new__(cls)
-        self._center = _readonly(center)
+        c = np.array(center, dtype=float)
+        c.flags.writeable = False
         Q = np.array(shape, dtype=float)
-        self._shape = _readonly(0.5 * (Q + Q.T))
+        Q += Q.T
+        Q *= 0.5
+        Q.flags.writeable = False
+        self._center, self._shape = c, Q
         self._eig = None if eig is None else (_readonly(eig[0]), _readonly(eig[1]))
         return self
 
@@ -275,8 +279,11 @@ class Ellipsoid:
         -------
         ndarray, shape (d,) or (m, d)
         """
-        from .projection import closest_point
+        from .projection import closest_point, closest_point_single
 
+        x = np.asarray(q, dtype=float)
+        if method == "newton" and x.shape == self._center.shape and math.isfinite(x.sum()):
+            return closest_point_single(self, x)  # fast path for one point
         Q, single = self._points(q, name="q")
         P = closest_point(self, Q, method=method)
         return P[0] if single else P

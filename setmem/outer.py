@@ -67,12 +67,13 @@ def _check_method(method):
 def _check_ellipsoids(sets, name="sets"):
     if len(sets) < 1:
         raise ValueError(f"{name}: need at least one ellipsoid")
+    d = None
     for k, E in enumerate(sets):
         if not isinstance(E, Ellipsoid):
             raise TypeError(f"{name}[{k}] must be an Ellipsoid, got {type(E).__name__}")
-    d = sets[0].dim
-    for k, E in enumerate(sets):
-        if E.dim != d:
+        if d is None:
+            d = E._center.shape[0]
+        elif E._center.shape[0] != d:
             raise ValueError(f"{name}: dimension mismatch, set 0 is {d}-D but set {k} is {E.dim}-D")
 
 

@@ -87,6 +87,56 @@ def secular_multiplier(w, Z):
     return t
 
 
+def closest_point_single(E, q):
+    """Closest point of ``E`` to one point ``q`` (``(d,)``), in Python floats.
+
+    The same secular-equation Newton iteration as :func:`secular_multiplier`,
+    written for one point: for ``d <= 3`` plain floats beat numpy's per-call
+    overhead by an order of magnitude.
+    """
+    w, V = E.eig
+    z = ((q - E._center) @ V).tolist()
+    wl = w.tolist()
+    phi0 = 0.0
+    for wj, zj in zip(wl, z):
+        if wj > 0:
+            phi0 += zj * zj / wj
+    if phi0 <= 1.0:
+        if all(wj > 0 or zj == 0.0 for wj, zj in zip(wl, z)):
+            return np.array(q, dtype=float)  # inside: its own projection
+        t = 0.0  # off the affine hull of a flat set, but over its interior
+    else:
+        a = [wj * zj * zj for wj, zj in zip(wl, z)]
+        hi = sum(a) ** 0.5
+        lo = max(hi - wl[-1], 0.0)
+        x = 0.5 * (lo + hi)
+        for _ in range(_NEWTON_MAX_ITER):
+            phi = dphi = 0.0
+            for wj, aj in zip(wl, a):
+                if wj > 0:
+                    inv = 1.0 / (wj + x)
+                    term = aj * inv * inv
+                    phi += term
+                    dphi -= 2.0 * term * inv
+            F = phi**-0.5 - 1.0
+            if F < 0:
+                lo = x
+            elif F > 0:
+                hi = x
+            else:
+                break
+            new = x - F / (-0.5 * phi**-1.5 * dphi)
+            if not lo < new < hi:
+                new = 0.5 * (lo + hi)
+            if abs(new - x) <= _NEWTON_RTOL * x or hi - lo <= _NEWTON_RTOL * hi:
+                x = new
+                break
+            x = new
+        t = x
+    y = [wj * zj / (wj + t) if wj > 0 else 0.0 for wj, zj in zip(wl, z)]
+    return E._center + V @ np.array(y)
+
+
 def _closest_newton(E, Q):
     w, V = E.eig
     Z = (Q - E.center) @ V
