@@ -38,6 +38,8 @@ __all__ = [
 ]
 
 METHODS = ("sdp", "volume", "trace")
+#: An almost-solved SDP is accepted when within this relative volume of the closed form.
+_ALMOST_RTOL = 1e-6
 
 
 class Measurement(NamedTuple):
@@ -158,15 +160,19 @@ def _sdp_outer_image(T, t, quadrics, fallback):
         y0, Sy, _ = cert
         return Ellipsoid._trusted(t + B @ y0, B @ Sy @ B.T)
     closed = fallback()  # may raise EmptyIntersectionError, which is then the answer
+    if cert is not None and res.status == "optimal_inaccurate":
+        # Any tau >= 0 gives a guaranteed bound.  Clarabel stops "almost
+        # solved" when the optimum sits on the boundary tau_k = 0 (a redundant
+        # set); the better of the two guaranteed answers is returned, with a
+        # warning only if the SDP's is clearly worse than the closed form.
+        candidate = Ellipsoid._trusted(t + B @ cert[0], B @ cert[1] @ B.T)
+        if candidate.volume <= closed.volume * (1.0 + _ALMOST_RTOL):
+            return candidate if candidate.volume <= closed.volume else closed
     warnings.warn(
         f"SDP status {res.status!r} is not certified optimal; using the closed form instead",
         SolverFallbackWarning,
         stacklevel=3,
     )
-    if cert is not None:
-        candidate = Ellipsoid._trusted(t + B @ cert[0], B @ cert[1] @ B.T)
-        if candidate.volume < closed.volume:
-            return candidate  # still guaranteed: any tau >= 0 gives an outer bound
     return closed
 
 
