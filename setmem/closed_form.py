@@ -31,9 +31,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .ellipsoid import Ellipsoid
+from .ellipsoid import Ellipsoid, guarded
 from .errors import EmptyIntersectionError
-from .quadric import Quadric
+from .quadric import Constraint
 
 __all__ = ["minkowski_pair", "intersection_pair", "CRITERIA"]
 
@@ -127,58 +127,72 @@ def minkowski_pair(E1, E2, criterion="volume"):
     if t1 == 0.0:
         return Ellipsoid._trusted(c, Q2)
     p = (t1 / t2) ** 0.5 if criterion == "trace" else minkowski_parameter(Q1, Q2, criterion)
-    return Ellipsoid._trusted(c, (1.0 + 1.0 / p) * Q1 + (1.0 + p) * Q2)
+    return guarded(c, (1.0 + 1.0 / p) * Q1 + (1.0 + p) * Q2)
 
 
 # ----------------------------------------------------------------------------
 # Intersection
-def _base_frame(E):
-    """``x = c + L u`` with ``L = V_r diag(sqrt w_r)`` (n, r) on the non-flat axes of ``E``."""
-    w, V = E.eig
-    keep = w > 0
-    return V[:, keep] * np.sqrt(w[keep])
-
-
 def intersection_pair(E, other, criterion="volume"):
-    """Outer ellipsoid of ``E ∩ other`` from the Fogel-Huang family.
+    r"""Outer ellipsoid of ``E ∩ other`` from the Fogel-Huang family.
 
     Parameters
     ----------
     E : Ellipsoid
         Base set (bounded; may be flat).
-    other : Ellipsoid or Quadric
-        Second set; a :class:`~setmem.quadric.Quadric` may be unbounded (a strip).
+    other : Ellipsoid or Constraint
+        Second set; a :class:`~setmem.quadric.Constraint` may be unbounded (a strip).
     criterion : {"volume", "trace"}
 
     Raises
     ------
     EmptyIntersectionError
         When some member of the family has ``k < 0`` (a proof of emptiness).
+
+    Notes
+    -----
+    In the base frame ``x = c + L u`` the other set is ``|H_u u + h_u| <= 1``;
+    with the SVD ``H_u = U diag(S) V^T``, ``g = U^T h_u`` and ``x_j = 1 - lambda
+    + lambda S_j^2``, the family member for ``lambda`` has, in the frame
+    ``u' = V^T u``, centre ``-lambda S_j g_j / x_j``, shape ``k diag(1/x)`` and
+
+    .. math:: k(\lambda) = 1 - \lambda |h_\perp|^2 - \lambda (1-\lambda) \sum_j g_j^2 / x_j,
+
+    a form without cancellation (``h_perp``: the part of ``g`` beyond the
+    rank of ``H_u``).  Working with the SVD of the factor rather than the
+    quadratic form keeps thin sets accurate.
     """
     _check_criterion(criterion)
-    quad = other if isinstance(other, Quadric) else Quadric.from_ellipsoid(other)
-    L = _base_frame(E)
-    if L.shape[1] == 0:  # the base is a point: it is its own intersection, if it is in
-        if quad.value(E.center)[0] > 1e-9 * max(1.0, abs(quad.beta)):
+    con = other if isinstance(other, Constraint) else Constraint.from_ellipsoid(other)
+    L = E.outer_frame()  # x = c + L u, u in the unit ball of R^r
+    r = L.shape[1]
+    if r == 0:  # the base is a point: it is its own intersection, if it is in
+        off = con.offset_at(E.center)
+        if off @ off > 1.0 + 1e-9:
             raise EmptyIntersectionError("the sets do not intersect (the point lies outside)")
         return E
-    qu = quad.pullback(L, E.center)
-    gam, U = np.linalg.eigh(qu.P)
-    gam = np.maximum(gam, 0.0)
-    bq = U.T @ qu.b  # linear term, in the diagonalising frame
-    beta = qu.beta
-    omega = (L**2).sum(axis=0) @ U**2 if criterion == "trace" else None  # |L U e_j|^2
-
-    bq2 = bq**2
-    r = gam.shape[0]
+    cu = con.pullback(L, E.center)
+    U, S, Vt = np.linalg.svd(cu.H, full_matrices=True)
+    g_all = U.T @ cu.h
+    p = min(len(S), r)
+    gam = np.zeros(r)
+    gam[:p] = S[:p] ** 2
+    g = np.zeros(r)
+    g[:p] = g_all[:p]
+    g2 = g**2
+    h_perp2 = float(g_all[p:] @ g_all[p:])
+    sg = np.zeros(r)
+    sg[:p] = S[:p] * g[:p]
+    V = Vt.T
+    omega = (L @ V) ** 2 if criterion == "trace" else None
+    omega = omega.sum(axis=0) if omega is not None else None
     # X(1) = diag(gam) is singular for a strip: stay just inside lambda < 1 then
-    lam_hi = 1.0 if gam[0] > 0 else 1.0 - 1e-12
+    lam_hi = 1.0 if gam.min() > 0 else 1.0 - 1e-12
     seen_negative = []
 
     def objective(lams):
         lam = lams[:, None]
         x = 1.0 + lam * (gam - 1.0)  # eigenvalues of X(lambda) > 0, shape (m, r)
-        k = 1.0 - lams * beta + lams**2 * (bq2 / x).sum(axis=1)
+        k = 1.0 - lams * h_perp2 - lams * (1.0 - lams) * (g2 / x).sum(axis=1)
         k_min = k.min()
         if k_min < 0:
             seen_negative.append(float(k_min))
@@ -196,11 +210,12 @@ def intersection_pair(E, other, criterion="volume"):
         )
     if not np.isfinite(v):  # only a single point in common: k == 0 at the optimum
         lam = 0.0
-    x = (1.0 - lam) + lam * gam
-    uc = lam * bq / x
-    s = float(np.sum(bq2 / x))
-    k = 1.0 - lam * beta + lam**2 * s
+    x = 1.0 + lam * (gam - 1.0)
+    s = float(np.sum(g2 / x))
+    k = 1.0 - lam * h_perp2 - lam * (1.0 - lam) * s
     # inflate k by a bound on its rounding error so the guarantee holds in floating point
-    k += 8 * _EPS * (1.0 + abs(lam * beta) + lam**2 * s)
-    M = L @ U
-    return Ellipsoid._trusted(E.center + M @ uc, (M * (k / x)) @ M.T)
+    k += 8 * _EPS * (1.0 + lam * h_perp2 + lam * s)
+    uc = -lam * sg / x
+    M = L @ V
+    basis = None if r == E.dim else E.eig[1][:, E.eig[0] > 0]
+    return guarded(E.center + M @ uc, (M * (k / x)) @ M.T, basis)

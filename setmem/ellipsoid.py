@@ -26,6 +26,30 @@ SYMMETRY_RTOL = 1e-9
 PSD_RTOL = 1e-10
 #: Eigenvalues below ``RANK_RTOL * max eigenvalue`` are treated as exact zeros.
 RANK_RTOL = 1e-13
+#: Outer bounds are inflated by ``ROUNDING_GUARD * d * eps * trace(Q)`` (see :func:`guarded`).
+ROUNDING_GUARD = 16.0
+_EPS = float(np.finfo(float).eps)
+
+
+def guarded(center, Q, basis=None):
+    """An ellipsoid slightly larger than ``E(center, Q)``, robust to rounding.
+
+    A shape matrix stored in floating point fixes its small eigenvalues only
+    to about ``eps * lambda_max``: for a thin ellipsoid (axis ratio 1e-5, say)
+    that is a relative error of 1e-6 across the thin axis, enough for exact
+    points to fall outside a computed outer bound.  Every outer bound is
+    therefore returned as ``Q + delta * I`` (or ``Q + delta * basis basis^T``
+    on the range of a flat one), ``delta = ROUNDING_GUARD * d * eps * tr Q``:
+    a relative change of ~1e-14 for ordinary shapes.
+    """
+    Q = np.asarray(Q, dtype=float)
+    d = Q.shape[0]
+    delta = ROUNDING_GUARD * d * _EPS * float(np.trace(Q))
+    if basis is None:
+        Q = Q + delta * np.eye(d)
+    else:
+        Q = Q + delta * (basis @ basis.T)
+    return Ellipsoid._trusted(center, Q)
 
 
 def _as_vector(x, name, dim=None):
@@ -205,6 +229,18 @@ class Ellipsoid:
         unit_ball = math.pi ** (d / 2) / special.gamma(d / 2 + 1)
         return float(unit_ball * math.sqrt(max(float(np.prod(self.eig[0])), 0.0)))
 
+    def outer_frame(self):
+        """``L`` (``(d, r)``) with ``c + L B`` a (tight) superset of the set, ``r`` its rank.
+
+        ``L = V_r diag(sqrt(w_r + delta))`` on the non-flat axes, with ``delta``
+        a bound on the eigen-solver's backward error (``8 d eps lambda_max``), so
+        the frame contains the exact set even though ``eigh`` is inexact.
+        """
+        w, V = self.eig
+        keep = w > 0
+        delta = 8.0 * self.dim * _EPS * float(w[-1])
+        return V[:, keep] * np.sqrt(w[keep] + delta)
+
     @property
     def sqrt_shape(self):
         """Symmetric square root ``L = Q^{1/2}``, so that ``E = c + L B``."""
@@ -227,7 +263,7 @@ class Ellipsoid:
         if not np.all(pos):
             # off-hull offsets, relative to the set's size (round-off allowance)
             size = math.sqrt(float(w[-1])) if w[-1] > 0 else 0.0
-            scale = max(size, float(np.max(np.abs(self._center)), default=0.0), 1e-300)
+            scale = max(size, float(np.max(np.abs(self._center))), 1e-300)
             off = np.sqrt(np.sum(Z[:, ~pos] ** 2, axis=1))
             g2 = np.where(off > 1e-12 * scale, np.inf, g2)
         g = np.sqrt(g2)

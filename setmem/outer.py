@@ -22,10 +22,10 @@ from typing import NamedTuple
 import numpy as np
 
 from .closed_form import intersection_pair, minkowski_pair
-from .ellipsoid import Ellipsoid
+from .ellipsoid import Ellipsoid, guarded
 from .errors import EmptyIntersectionError, SolverFallbackWarning
-from .quadric import Quadric
-from .sdp import certified_image, outer_image_problem
+from .quadric import Constraint
+from .sdp import outer_image_problem
 
 __all__ = [
     "METHODS",
@@ -111,7 +111,7 @@ def _measurement_quadric(meas, n, k=0):
         C = np.eye(n)
     else:
         C = _matrix(meas.C, m, n, f"measurement {k}: C")
-    return Quadric.from_measurement(y, meas.noise, C)
+    return Constraint.from_measurement(y, meas.noise, C)
 
 
 def _measurements(measurements, n):
@@ -136,36 +136,70 @@ def _frame(T, t):
     sigma, U = np.linalg.eigh(T @ T.T)
     keep = sigma > 1e-13 * max(float(sigma[-1]), 0.0)
     Ur, sr = U[:, keep], np.sqrt(sigma[keep])
-    return (Ur / sr).T, Ur * sr
+    return (Ur / sr).T, Ur * sr, Ur
 
 
-def _sdp_outer_image(T, t, quadrics, fallback):
-    """Outer ellipsoid of ``{T z + t | f_k(z) <= 0}`` by the S-procedure SDP.
+def certified_image(T, constraints, tau):
+    """The guaranteed ellipsoid ``T Z_tau`` of the S-procedure multipliers ``tau``.
 
-    ``quadrics`` are ``(P, q, s)`` with ``f(z) = z^T P z - 2 q^T z + s``.
+    For any ``tau >= 0``, ``Z_tau = {z | sum_k tau_k (|H_k z + h_k|^2 - 1) <= 0}``
+    contains every ``z`` meeting all constraints.  With ``F`` the stack of
+    ``sqrt(tau_k) H_k`` and ``f`` that of ``sqrt(tau_k) h_k``, and the SVD
+    ``F = U diag(S) V^T``, it is ``{z | |S V^T z + U_1^T f|^2 <= kappa}``,
+    ``kappa = sum tau - |U_2^T f|^2`` (computed without cancellation).
+
+    Returns
+    -------
+    (center, shape, kappa) in the image space, or ``None`` if ``F`` is rank
+    deficient (``Z_tau`` unbounded).  ``kappa < 0`` proves the constraints
+    have no common point.
+    """
+    w = np.sqrt(np.maximum(np.asarray(tau, dtype=float), 0.0))
+    F = np.vstack([wk * c.H for wk, c in zip(w, constraints)])
+    f = np.concatenate([wk * c.h for wk, c in zip(w, constraints)])
+    m = F.shape[1]
+    if F.shape[0] < m:
+        return None
+    U, S, Vt = np.linalg.svd(F, full_matrices=True)
+    if S[-1] <= 1e-12 * S[0]:
+        return None
+    g = U.T @ f
+    kappa = float(np.sum(w**2) - g[m:] @ g[m:])
+    # rounding allowance, so that the outer bound holds in floating point
+    kappa_safe = kappa + 16 * np.finfo(float).eps * (float(np.sum(w**2)) + float(f @ f))
+    z0 = -Vt.T @ (g[:m] / S)
+    TW = T @ (Vt.T / S)
+    return T @ z0, kappa_safe * (TW @ TW.T), kappa
+
+
+def _sdp_outer_image(T, t, constraints, fallback):
+    """Outer ellipsoid of ``{T z + t | |H_k z + h_k| <= 1 for all k}`` by the S-procedure SDP.
+
     ``fallback()`` returns the closed-form answer (used, with a warning, when
     the solver does not certify optimality).
     """
-    W, B = _frame(T, t)
+    W, B, basis = _frame(T, t)
     r = W.shape[0]
+    if r == T.shape[0]:
+        basis = None  # full-dimensional: guard with the identity
     if r == 0:  # the image is a single point
         return Ellipsoid.point(t)
     Tn = W @ T
-    problem = outer_image_problem(T.shape[1], r, len(quadrics))
-    res = problem.solve(Tn, quadrics)
-    cert = None if res.tau is None else certified_image(Tn, quadrics, res.tau)
+    problem = outer_image_problem(T.shape[1], r, len(constraints))
+    res = problem.solve(Tn, [c.as_quadric() for c in constraints])
+    cert = None if res.tau is None else certified_image(Tn, constraints, res.tau)
     if cert is not None and cert[2] < 0:
         raise EmptyIntersectionError(f"the sets do not intersect (S-procedure certificate kappa = {cert[2]:.3g})")
     if res.optimal and cert is not None:
         y0, Sy, _ = cert
-        return Ellipsoid._trusted(t + B @ y0, B @ Sy @ B.T)
+        return guarded(t + B @ y0, B @ Sy @ B.T, basis)
     closed = fallback()  # may raise EmptyIntersectionError, which is then the answer
     if cert is not None and res.status == "optimal_inaccurate":
         # Any tau >= 0 gives a guaranteed bound.  Clarabel stops "almost
         # solved" when the optimum sits on the boundary tau_k = 0 (a redundant
         # set); the better of the two guaranteed answers is returned, with a
         # warning only if the SDP's is clearly worse than the closed form.
-        candidate = Ellipsoid._trusted(t + B @ cert[0], B @ cert[1] @ B.T)
+        candidate = guarded(t + B @ cert[0], B @ cert[1] @ B.T, basis)
         if candidate.volume <= closed.volume * (1.0 + _ALMOST_RTOL):
             return candidate if candidate.volume <= closed.volume else closed
     warnings.warn(
@@ -177,22 +211,14 @@ def _sdp_outer_image(T, t, quadrics, fallback):
 
 
 def _ball_constraint(m, block):
-    """``|u_block|^2 - 1 <= 0`` as a quadric in ``R^m``; ``block`` a slice."""
-    P = np.zeros((m, m))
-    P[block, block] = np.eye(block.stop - block.start)
-    return P, np.zeros(m), -1.0
-
-
-def _as_z(quad, T, t):
-    """A state-space quadric pulled back to ``z`` (``x = T z + t``), as ``(P, q, s)``."""
-    pq = quad.pullback(T, t)
-    return pq.P, pq.b, pq.beta - 1.0
+    """``|u_block| <= 1`` as a constraint on ``z in R^m``; ``block`` a slice."""
+    H = np.zeros((block.stop - block.start, m))
+    H[:, block] = np.eye(block.stop - block.start)
+    return Constraint(H, np.zeros(H.shape[0]))
 
 
 def _frame_of(E):
-    w, V = E.eig
-    keep = w > 0
-    return V[:, keep] * np.sqrt(w[keep])
+    return E.outer_frame()
 
 
 # ----------------------------------------------------------------------------
@@ -226,15 +252,15 @@ def minkowski_sum(E1, E2, *more, method="sdp"):
         return Ellipsoid._trusted(t, sum(E.shape for E in sets))
     T = np.hstack(frames)
     m = T.shape[1]
-    quadrics, start = [], 0
+    constraints, start = [], 0
     for L in frames:
-        quadrics.append(_ball_constraint(m, slice(start, start + L.shape[1])))
+        constraints.append(_ball_constraint(m, slice(start, start + L.shape[1])))
         start += L.shape[1]
 
     def fallback():
         return minkowski_sum(*sets, method="volume")
 
-    return _sdp_outer_image(T, t, quadrics, fallback)
+    return _sdp_outer_image(T, t, constraints, fallback)
 
 
 def _intersection_sdp(base, quads, fallback):
@@ -242,8 +268,8 @@ def _intersection_sdp(base, quads, fallback):
     if L.shape[1] == 0:
         return fallback()  # a point: the closed form decides membership exactly
     m = L.shape[1]
-    quadrics = [(np.eye(m), np.zeros(m), -1.0)] + [_as_z(q, L, base.center) for q in quads]
-    return _sdp_outer_image(L, base.center, quadrics, fallback)
+    constraints = [Constraint(np.eye(m), np.zeros(m))] + [c.pullback(L, base.center) for c in quads]
+    return _sdp_outer_image(L, base.center, constraints, fallback)
 
 
 def intersection(E1, E2, *more, method="sdp"):
@@ -259,7 +285,7 @@ def intersection(E1, E2, *more, method="sdp"):
     _check_method(method)
     sets = [E1, E2, *more]
     _check_ellipsoids(sets)
-    return _intersect(sets[0], [Quadric.from_ellipsoid(E) for E in sets[1:]], method)
+    return _intersect(sets[0], [Constraint.from_ellipsoid(E) for E in sets[1:]], method)
 
 
 def _intersect(base, quads, method):
@@ -351,13 +377,13 @@ def predict_update(E, disturbance, measurements, A=None, B=None, method="sdp", C
         # a flat prediction: the intersection route works in the prediction's own frame
         return _intersect(predict(E, disturbance, A, B, "sdp"), quads, "sdp")
     rE = LE.shape[1]
-    quadrics = []
+    constraints = []
     if rE:
-        quadrics.append(_ball_constraint(m, slice(0, rE)))
+        constraints.append(_ball_constraint(m, slice(0, rE)))
     if LW.shape[1]:
-        quadrics.append(_ball_constraint(m, slice(rE, m)))
-    quadrics += [_as_z(q, T, t) for q in quads]
-    return _sdp_outer_image(T, t, quadrics, fallback)
+        constraints.append(_ball_constraint(m, slice(rE, m)))
+    constraints += [c.pullback(T, t) for c in quads]
+    return _sdp_outer_image(T, t, constraints, fallback)
 
 
 def volume_ratio(E, F):

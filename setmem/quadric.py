@@ -1,15 +1,21 @@
-"""Sets given by one quadratic inequality, the common currency of the outer bounds.
+"""Ellipsoidal constraints ``|H x + h| <= 1``: the common currency of the outer bounds.
 
-A :class:`Quadric` is ``{x | x^T P x - 2 b^T x + beta <= 1}`` with ``P``
-symmetric PSD.  A bounded ellipsoid ``E(c, Q)`` is the quadric ``P = Q^-1``,
-``b = P c``, ``beta = c^T P c``; a measurement ``y = C x + v``, ``v in E(v0, R)``
-is the (possibly unbounded) strip ``P = C^T R^-1 C``, ``b = C^T R^-1 (y - v0)``,
-``beta = (y - v0)^T R^-1 (y - v0)``.  Both closed-form intersections and the
-S-procedure SDPs work with non-negative combinations of such inequalities.
+A bounded ellipsoid ``E(c, Q)``, ``Q = V diag(w) V^T``, is the constraint
+``H = diag(w^-1/2) V^T``, ``h = -H c``; a measurement ``y = C x + v``,
+``v in E(v0, R)`` is the (possibly unbounded) strip ``H = -R^-1/2 C``,
+``h = R^-1/2 (y - v0)``.  Both the closed-form intersections and the
+S-procedure SDPs combine such constraints.
 
-A singular noise shape ``R`` is read through its pseudo-inverse: the quadric
-then contains the true set (it forgets the flat directions), so outer bounds
-built from it stay guaranteed.
+Keeping the *factor* ``H`` rather than the quadratic form ``H^T H`` is what
+keeps thin sets accurate: forming ``H^T H`` squares the condition number
+(a 1e-6-thin ellipsoid has a quadratic form with entries 1e12 and loses its
+small eigenvalues to rounding), while an SVD of ``H`` resolves them to full
+relative precision.
+
+Flat directions of a singular shape are dropped (pseudo-inverse): the
+constraint then contains the true set, so outer bounds stay guaranteed.  The
+eigenvalues used are inflated by a bound on the eigen-solver's backward error
+(``8 d eps w_max``) for the same reason.
 """
 
 from __future__ import annotations
@@ -18,49 +24,63 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Quadric", "pinv_psd"]
+__all__ = ["Constraint", "inverse_sqrt_factor"]
+
+_EPS = float(np.finfo(float).eps)
 
 
-def pinv_psd(Q, w=None, V=None):
-    """Pseudo-inverse of a PSD matrix through its eigendecomposition."""
-    if w is None:
-        w, V = np.linalg.eigh(Q)
-        w = np.where(w <= 1e-13 * max(w[-1], 0.0), 0.0, w)
-    inv = np.where(w > 0, 1.0 / np.where(w > 0, w, 1.0), 0.0)
-    return (V * inv) @ V.T
+def inverse_sqrt_factor(w, V):
+    """``diag((w + delta)^-1/2) V^T`` on the axes with ``w > 0``: shape ``(r, d)``."""
+    keep = w > 0
+    delta = 8.0 * len(w) * _EPS * max(float(w[-1]), 0.0)
+    return V[:, keep].T / np.sqrt(w[keep] + delta)[:, None]
 
 
 @dataclass(frozen=True)
-class Quadric:
-    """``{x | x^T P x - 2 b^T x + beta <= 1}``; ``P`` (n, n) PSD, ``b`` (n,), ``beta`` float."""
+class Constraint:
+    """``{x | |H (x - anchor) + h| <= 1}``; ``H`` is ``(p, n)``, ``h`` ``(p,)``.
 
-    P: np.ndarray
-    b: np.ndarray
-    beta: float
+    ``anchor`` (``(n,)`` or ``None`` for 0) is kept apart from ``h`` so that
+    pulling back an ellipsoid's constraint computes ``H (t - c)`` without the
+    cancellation of ``H t - H c``.
+    """
+
+    H: np.ndarray
+    h: np.ndarray
+    anchor: np.ndarray | None = None
 
     @classmethod
     def from_ellipsoid(cls, E):
-        """The quadric of ``E`` (pseudo-inverse for a degenerate shape: a superset)."""
+        """The constraint of ``E`` (a superset if ``E`` is flat)."""
         w, V = E.eig
-        P = pinv_psd(E.shape, w, V)
-        b = P @ E.center
-        return cls(P, b, float(E.center @ b))
+        H = inverse_sqrt_factor(w, V)
+        return cls(H, np.zeros(H.shape[0]), E.center)
 
     @classmethod
     def from_measurement(cls, y, noise, C):
         """``{x | y - C x in noise}`` for ``noise`` an Ellipsoid in the measurement space."""
         w, V = noise.eig
-        Rinv = pinv_psd(noise.shape, w, V)
-        e = y - noise.center
-        CtR = C.T @ Rinv
-        return cls(CtR @ C, CtR @ e, float(e @ Rinv @ e))
+        R = inverse_sqrt_factor(w, V)
+        return cls(-R @ C, R @ (y - noise.center))
 
     def pullback(self, T, t):
-        """The quadric in ``z`` of ``x = T z + t``: ``{z | T z + t in self}``."""
-        PT = self.P @ T
-        return Quadric(T.T @ PT, T.T @ (self.b - self.P @ t), float(self.beta - 2.0 * self.b @ t + t @ self.P @ t))
+        """The constraint in ``z`` of ``x = T z + t``: ``{z | T z + t in self}``."""
+        shift = self.H @ (t if self.anchor is None else t - self.anchor)
+        return Constraint(self.H @ T, shift + self.h)
+
+    def offset_at(self, x):
+        """``H (x - anchor) + h`` for one point."""
+        return self.H @ (x if self.anchor is None else x - self.anchor) + self.h
+
+    def as_quadric(self):
+        """``(P, q, s)`` with ``|H z + h|^2 - 1 = z^T P z - 2 q^T z + s`` (unanchored)."""
+        c = self if self.anchor is None else self.pullback(np.eye(self.H.shape[1]), np.zeros(self.H.shape[1]))
+        return c.H.T @ c.H, -c.H.T @ c.h, float(c.h @ c.h) - 1.0
 
     def value(self, X):
-        """``x^T P x - 2 b^T x + beta - 1`` for the rows of ``X`` (<= 0 inside)."""
+        """``|H (x - anchor) + h|^2 - 1`` for the rows of ``X`` (<= 0 inside)."""
         X = np.atleast_2d(X)
-        return np.einsum("ij,jk,ik->i", X, self.P, X) - 2.0 * X @ self.b + self.beta - 1.0
+        if self.anchor is not None:
+            X = X - self.anchor
+        R = X @ self.H.T + self.h
+        return np.sum(R * R, axis=1) - 1.0
