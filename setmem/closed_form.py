@@ -39,8 +39,8 @@ __all__ = ["minkowski_pair", "intersection_pair", "CRITERIA"]
 
 CRITERIA = ("volume", "trace")
 _EPS = np.finfo(float).eps
-_ZOOM_POINTS = 65
-_ZOOM_ROUNDS = 4
+_ZOOM_POINTS = 129
+_ZOOM_ROUNDS = 3
 _UNIT_GRID = np.linspace(0.0, 1.0, _ZOOM_POINTS)
 
 
@@ -48,7 +48,7 @@ def _zoom_minimize(fun, lo, hi):
     """Minimise a unimodal ``fun`` (vectorised over a grid) on ``[lo, hi]``.
 
     Each round evaluates ``_ZOOM_POINTS`` points and keeps the two cells
-    around the best one: the bracket shrinks by 32x a round.
+    around the best one: the bracket shrinks by 64x a round (to ~1e-6 in 3 rounds).
     Returns ``(argmin, min)``; ``min`` is ``inf`` when ``fun`` is nowhere finite.
     """
     best_x, best_v = lo, np.inf
@@ -189,16 +189,17 @@ def intersection_pair(E, other, criterion="volume"):
     lam_hi = 1.0 if gam.min() > 0 else 1.0 - 1e-12
     seen_negative = []
 
+    gm1 = gam - 1.0
+
     def objective(lams):
-        lam = lams[:, None]
-        x = 1.0 + lam * (gam - 1.0)  # eigenvalues of X(lambda) > 0, shape (m, r)
-        k = 1.0 - lams * h_perp2 - lams * (1.0 - lams) * (g2 / x).sum(axis=1)
+        x = 1.0 + lams[:, None] * gm1  # eigenvalues of X(lambda) > 0, shape (m, r)
+        k = 1.0 - lams * (h_perp2 + (1.0 - lams) * (g2 / x).sum(axis=1))
         k_min = k.min()
         if k_min < 0:
             seen_negative.append(float(k_min))
         logk = np.log(np.where(k > 0, k, np.inf))  # k <= 0: not an ellipsoid, +inf
         if criterion == "volume":
-            return r * logk - np.log(x).sum(axis=1)
+            return r * logk - np.log(x.prod(axis=1))
         return logk + np.log((omega / x).sum(axis=1))
 
     # Both objectives fall to -inf where k -> 0+, so when the sets are disjoint

@@ -42,13 +42,13 @@ def guarded(center, Q, basis=None):
     on the range of a flat one), ``delta = ROUNDING_GUARD * d * eps * tr Q``:
     a relative change of ~1e-14 for ordinary shapes.
     """
-    Q = np.asarray(Q, dtype=float)
+    Q = np.array(Q, dtype=float)  # a private copy, modified in place
     d = Q.shape[0]
-    delta = ROUNDING_GUARD * d * _EPS * float(np.trace(Q))
+    delta = ROUNDING_GUARD * d * _EPS * float(Q.trace())
     if basis is None:
-        Q = Q + delta * np.eye(d)
+        Q.flat[:: d + 1] += delta
     else:
-        Q = Q + delta * (basis @ basis.T)
+        Q += delta * (basis @ basis.T)
     return Ellipsoid._trusted(center, Q)
 
 

@@ -141,7 +141,8 @@ def _closest_newton(E, Q):
     w, V = E.eig
     Z = (Q - E.center) @ V
     t = secular_multiplier(w, Z)
-    Y = np.where(w > 0, w * Z / (w + t[:, None]), 0.0)
+    den = w + t[:, None]
+    Y = np.where(w > 0, w * Z / np.where(den > 0, den, 1.0), 0.0)  # flat axes: 0, without 0/0
     P = E.center + Y @ V.T
     # points already inside are their own projection (exactly)
     inside = E.contains(Q, tol=0.0)

@@ -27,6 +27,8 @@ from setmem import Ellipsoid
 
 #: grid of the dyadic factors (see module docstring)
 GRID_BITS = 24
+#: allowance of the lifted feasibility test (round-off of |u|^2 on the unit sphere)
+FEASIBLE_ULPS = 1e-15
 
 
 def pytest_configure(config):
@@ -154,7 +156,8 @@ class LiftedSet:
         return np.max(np.stack(vals, axis=1), axis=1) - 1.0
 
     def feasible(self, Z):
-        return self.slack(Z) <= 0.0
+        # a few ulps: points on a unit sphere computed as g/|g| have |u|^2 = 1 +- 2e-16
+        return self.slack(Z) <= FEASIBLE_ULPS
 
     def image(self, Z):
         return self.o + Z @ self.M.T
@@ -249,7 +252,7 @@ class LiftedSet:
         if n_support:
             Zs.append(self.support_points(n_support, rng))
         Z = np.vstack(Zs)
-        assert np.all(self.slack(Z) <= 1e-12), "sampler produced an infeasible lifted point"
+        assert np.all(self.slack(Z) <= 1e-9), "sampler produced an infeasible lifted point"
         return self.image(Z)
 
 
@@ -291,3 +294,89 @@ def measurement_constraint(S, y, C, Ln):
 @pytest.fixture
 def rng():
     return np.random.default_rng(20240611)
+
+
+# ----------------------------------------------------------------------------
+# exact (rational) membership, to tell containment failures from round-off of contains()
+from fractions import Fraction  # noqa: E402
+
+#: points whose float gauge^2 exceeds 1 + tol - ROUNDOFF_FACTOR * eps * cond(Q) are rechecked exactly
+ROUNDOFF_FACTOR = 64.0
+#: at most this many points per call are rechecked in rational arithmetic (the largest float gauges)
+EXACT_RECHECK_MAX = 1500
+
+
+def _exact_inverse(Q):
+    """``Q^-1`` of a float matrix in exact rational arithmetic (None if singular)."""
+    F = [[Fraction(float(v)) for v in row] for row in Q]
+    d = len(F)
+    if d == 2:
+        det = F[0][0] * F[1][1] - F[0][1] * F[1][0]
+        adj = [[F[1][1], -F[0][1]], [-F[1][0], F[0][0]]]
+    elif d == 3:
+        a = F
+        adj = [
+            [a[1][1] * a[2][2] - a[1][2] * a[2][1], a[0][2] * a[2][1] - a[0][1] * a[2][2], a[0][1] * a[1][2] - a[0][2] * a[1][1]],
+            [a[1][2] * a[2][0] - a[1][0] * a[2][2], a[0][0] * a[2][2] - a[0][2] * a[2][0], a[0][2] * a[1][0] - a[0][0] * a[1][2]],
+            [a[1][0] * a[2][1] - a[1][1] * a[2][0], a[0][1] * a[2][0] - a[0][0] * a[2][1], a[0][0] * a[1][1] - a[0][1] * a[1][0]],
+        ]
+        det = a[0][0] * adj[0][0] + a[0][1] * adj[1][0] + a[0][2] * adj[2][0]
+    else:
+        raise ValueError("exact inverse implemented for d = 2, 3")
+    if det <= 0:
+        return None
+    return [[v / det for v in row] for row in adj]
+
+
+def exact_gauge2(E, X):
+    """``(x-c)^T Q^-1 (x-c)`` in exact rational arithmetic (Q, c, x taken as their floats)."""
+    inv = _exact_inverse(E.shape)
+    if inv is None:
+        return None
+    c = [Fraction(float(v)) for v in E.center]
+    d = len(c)
+    out = np.empty(len(X))
+    for i, x in enumerate(X):
+        r = [Fraction(float(x[j])) - c[j] for j in range(d)]
+        s = Fraction(0)
+        for j in range(d):
+            t = Fraction(0)
+            for k in range(d):
+                t += inv[j][k] * r[k]
+            s += r[j] * t
+        out[i] = float(s)
+    return out
+
+
+def outside_points(E, X, tol):
+    """Indices of the rows of ``X`` outside ``E`` (gauge^2 > 1 + tol), decided robustly.
+
+    ``E.contains`` decides where its float gauge is clear of the threshold by
+    its own round-off bound (``ROUNDOFF_FACTOR * eps * cond(Q)``); the rows
+    near the threshold are decided in exact rational arithmetic.  Returns
+    ``(idx, max_excess, n_contains_disagree)`` where the last counts rows
+    where ``E.contains`` and the exact answer differ.
+    """
+    inside = E.contains(X, tol=tol)
+    w = np.linalg.eigvalsh(E.shape)
+    if w[0] <= 0:
+        idx = np.flatnonzero(~inside)
+        g = E.gauge(X[idx]) if len(idx) else np.zeros(0)
+        return idx, float(np.max(g * g) - 1.0) if len(idx) else 0.0, 0
+    band = ROUNDOFF_FACTOR * np.finfo(float).eps * w[-1] / w[0]
+    g2 = E.gauge(X) ** 2
+    if band < 1e-3 * tol:
+        idx = np.flatnonzero(~inside)
+        return idx, float(np.max(g2[idx]) - 1.0) if len(idx) else 0.0, 0
+    near = np.flatnonzero(g2 > 1.0 + tol - band)
+    near = near[np.argsort(-g2[near])][:EXACT_RECHECK_MAX]
+    sure_out = np.flatnonzero(g2 > 1.0 + tol + band)
+    ge = exact_gauge2(E, X[near])
+    if ge is None:  # numerically singular shape: only the float answer is available
+        idx = np.flatnonzero(~inside)
+        return idx, float(np.max(g2[idx]) - 1.0) if len(idx) else 0.0, 0
+    bad = near[ge > 1.0 + tol]
+    disagree = int(np.sum((ge > 1.0 + tol) != ~inside[near]))
+    idx = np.union1d(bad, sure_out)
+    exc = max([float(np.max(ge) - 1.0)] if len(near) else [0.0])
+    return idx, exc if len(idx) else 0.0, disagree

@@ -1,0 +1,663 @@
+"""The 2-D uncertainty-aware safe-reachable cell and its area flux.
+
+The cell of an estimate ``E = E(mu, Sigma)`` against pursuers ``p_1..p_N`` is
+
+.. math::  V_E = \\{q \\mid \\operatorname{dist}(q, E) \\le \\min_i |q - p_i|\\}.
+
+Parametrisation
+---------------
+Every point outside ``E`` is ``q = a + r n`` with ``a`` the closest point of
+``E`` and ``n`` the outward unit normal of ``E`` at ``a``; then
+``dist(q, E) = r``.  Along that ray ``|q - p_i| = r`` at
+
+.. math::  r_i = \\frac{|p_i - a|^2}{2 (p_i - a)^T n}
+           \\quad\\Longleftrightarrow\\quad
+           \\kappa_i := \\frac{1}{r_i} = \\frac{2 (p_i - a)^T n}{|p_i - a|^2},
+
+valid where ``D_i = (p_i - a)^T n > 0``.  The cell boundary is
+``r = 1 / max_i kappa_i`` and the pursuer attaining the maximum owns that
+point.  Working with ``kappa`` keeps everything finite: the cell is bounded
+exactly when ``max_i kappa_i > 0`` on the whole boundary of ``E``.
+
+The boundary of ``E`` is traversed counter-clockwise by one periodic
+parameter ``T``:
+
+* full-rank or zero ``Sigma``: ``T = psi`` with normal angle ``phi(psi)``,
+  ``tan(phi - theta0) = k tan(psi)``, ``k = (alpha/beta)^(1/4)`` for semi-axes
+  ``alpha >= beta`` along the major axis at angle ``theta0`` (``k = 1`` for a
+  circle or a point).  The substitution spreads nodes evenly between the
+  flat sides of a thin ellipse, where the support point ``a`` moves fast, and
+  its ends, where the normal turns fast.  ``a = mu + Sigma n / sqrt(n^T Sigma n)``
+  and ``da/dphi = rho t`` with the radius of curvature
+  ``rho = det(Sigma) / (n^T Sigma n)^(3/2)`` and tangent ``t = J n``.
+* rank-1 ``Sigma = s s^T`` (a segment): four arcs, the two end caps
+  (``a = mu +- s`` fixed, ``n`` turning by ``pi``) and the two flat sides
+  (``n`` fixed, ``a`` sliding along the segment at unit speed).
+
+Area (Green's theorem, ``' = d/dT``):
+``A = 1/2 \\oint (q - mu) x q' dT``; equivalently
+``A = area(E) + \\int (r\\, t^T a' + r^2/2\\, t^T n') dT``.
+
+Area flux on the piece owned by pursuer ``i``:
+
+* explicit (paper eq. 6): ``dA/dp_i = \\int (p_i - q)/D_i \\; (n x q') dT``,
+  from ``dq/dp_i = n (dr_i/dp_i)^T``, ``dr_i/dp_i = (p_i - q)/D_i`` and
+  ``n_cell ds = -J q' dT`` (outward for counter-clockwise traversal);
+* implicit (paper eq. 8, ``f_i = dist(q,E) - |q - p_i|``):
+  ``dA/dp_i = -\\int w/|n - w| ds``, ``w = (q - p_i)/|q - p_i|``.
+
+Centre flux: ``dA/dmu = \\oint n_cell ds - \\sum_i dA/dp_i`` (explicit, from
+``dq/dmu = I - dq/dp_i``) or ``\\sum_i \\int n/|n - w| ds`` (implicit); by
+Lemma 1 both equal ``-\\sum_i dA/dp_i``.
+
+Numerics: the boundedness certificate checks the finitely many parameters
+where some ``D_i`` changes sign (closed form).  Ownership changes are
+bracketed by a scan of ``SCAN_POINTS`` parameter values and refined by a
+vectorised, bracket-safeguarded Newton iteration on ``kappa_a - kappa_b``
+with analytic derivatives, so every piece is exact up to round-off (a
+sliver owned by a third pursuer at a root is detected and split off).  Each
+piece is split into sub-intervals no longer than ``L / MIN_SUBINTERVALS``
+and integrated by Gauss-Legendre with ``GAUSS_NODES`` nodes; sub-intervals
+whose Legendre tail is large (sharp peaks of ``r`` in nearly unbounded
+cells) are halved adaptively.  All plane vectors are complex numbers
+internally, to keep the number of numpy calls per evaluation small.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+from .reachable import UnboundedCellError
+
+__all__ = ["Cell2D"]
+
+#: Parameter values of the ownership scan (a piece shorter than the spacing,
+#: ``L / SCAN_POINTS``, with the same owner on both sides could be missed).
+SCAN_POINTS = 96
+#: Gauss-Legendre nodes per sub-interval.
+GAUSS_NODES = 8
+#: Each piece is split so that no sub-interval is longer than L / MIN_SUBINTERVALS.
+MIN_SUBINTERVALS = 12
+#: Relative tolerance (times the configuration's length scale) of the
+#: boundedness certificate: a pursuer bounds a ray when kappa > tol / scale.
+BOUNDED_RTOL = 1e-12
+#: Stop refining a breakpoint when its bracket is this small (parameter units).
+ROOT_XTOL = 1e-14
+#: A Newton step shorter than this ends the iteration (its error is ~ step^2).
+ROOT_STEP_TOL = 1e-6
+_ROOT_MAX_ITER = 60
+
+#: Threshold on the (very conservative) Legendre-tail error estimate of a sub-interval,
+#: relative to the area; observed errors are ~1e-10 at the default.
+QUAD_RTOL = 1e-3
+_MAX_REFINE = 8
+
+
+@functools.lru_cache(maxsize=16)
+def _legendre_tail(m):
+    """Rows mapping values at ``m`` Gauss nodes to Legendre coefficients 0, m-2, m-1: (3, m)."""
+    x, w = np.polynomial.legendre.leggauss(m)
+    rows = []
+    for k in (0, m - 2, m - 1):
+        Pk = np.polynomial.legendre.Legendre.basis(k)(x)
+        rows.append((2 * k + 1) / 2 * w * Pk)
+    return np.array(rows)
+
+
+@functools.lru_cache(maxsize=16)
+def _gauss01(m):
+    """Gauss-Legendre nodes and weights of order ``m`` mapped to [0, 1]."""
+    x, w = np.polynomial.legendre.leggauss(m)
+    return 0.5 * (x + 1.0), 0.5 * w
+
+
+def _cross(u, v):
+    """z-component of the 2-D cross product, row-wise."""
+    return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+
+def _rot(u):
+    """Rotate rows by +90 degrees: (x, y) -> (-y, x)."""
+    return np.stack([-u[..., 1], u[..., 0]], axis=-1)
+
+
+class Cell2D:
+    """Uncertainty-aware safe-reachable cell of an ellipse against point pursuers.
+
+    Parameters
+    ----------
+    center : ndarray, shape (2,)
+        Centre ``mu`` of the estimate.
+    shape : ndarray, shape (2, 2)
+        Symmetric positive semidefinite shape ``Sigma`` (rank 0, 1 or 2).
+    pursuers : ndarray, shape (N, 2)
+        Pursuer positions, all strictly outside the estimate and pairwise
+        distinct.  The inputs are trusted: validation is done once by
+        :class:`pursuit.SafeReachableSet`.
+    gauss_nodes, subintervals, scan_points : int, optional
+        Resolution: Gauss-Legendre nodes per sub-interval, the minimum
+        number of sub-intervals per period, and the ownership scan size
+        (defaults ``GAUSS_NODES``, ``MIN_SUBINTERVALS``, ``SCAN_POINTS``).
+
+    Attributes
+    ----------
+    bounded : bool
+        Exact certificate (up to ``BOUNDED_RTOL``) that every normal ray of
+        ``E`` is bounded by some pursuer.
+    """
+
+    dim = 2
+
+    def __init__(self, center, shape, pursuers, gauss_nodes=GAUSS_NODES,
+                 subintervals=MIN_SUBINTERVALS, scan_points=SCAN_POINTS):
+        self._gauss = int(gauss_nodes)
+        self._subintervals = int(subintervals)
+        self._scan_points = int(scan_points)
+        self.center = np.asarray(center, dtype=float)
+        self.shape = np.asarray(shape, dtype=float)
+        self.pursuers = np.asarray(pursuers, dtype=float)
+        self._mu_c = complex(self.center[0], self.center[1])
+        self._P_c = self.pursuers[:, 0] + 1j * self.pursuers[:, 1]
+        self._setup_boundary()
+        self._scale = float(
+            np.max(np.linalg.norm(self.pursuers - self.center, axis=1)) + self._size
+        )
+        self.bounded = self._certify_bounded()
+        self._pieces = None
+        self._nodes = None
+        self._fluxes = {}
+
+    # ------------------------------------------------------------------
+    # the boundary of E as periodic counter-clockwise arcs
+    def _setup_boundary(self):
+        # closed-form eigen-decomposition of the symmetric 2x2 shape
+        (sxx, sxy), (_, syy) = self.shape
+        mid = 0.5 * (sxx + syy)
+        rad = math.hypot(0.5 * (sxx - syy), sxy)
+        wmax = max(mid + rad, 0.0)
+        wmin = mid - rad
+        wmin = 0.0 if wmin <= 1e-13 * wmax else wmin
+        w = (wmin, wmax)
+        self._lam = (wmax, wmin)
+        self._size = math.sqrt(wmax)
+        self._theta0 = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
+        self._rot0 = complex(math.cos(self._theta0), math.sin(self._theta0))
+        major = np.array([self._rot0.real, self._rot0.imag])
+        self._det = float(w[0] * w[1])
+        if w[0] > 0.0 or wmax == 0.0:
+            # full rank (smooth ellipse) or a point: one smooth arc
+            self._rank1 = False
+            self._k = (w[1] / w[0]) ** 0.25 if w[0] > 0.0 else 1.0
+            self._period = 2.0 * math.pi
+            self._junctions = np.array([0.0])
+            self._area_E = math.pi * math.sqrt(self._det)
+        else:
+            # rank 1: a segment mu +- s, s = sqrt(w_max) v
+            self._rank1 = True
+            self._v = major.copy()
+            self._v_c = complex(major[0], major[1])
+            self._half = math.sqrt(wmax)
+            L = self._half
+            self._period = 2.0 * math.pi + 4.0 * L
+            # arcs: cap(+s) [0, pi), flat(n0) [pi, pi+2L), cap(-s) [pi+2L, 2pi+2L), flat(-n0)
+            self._junctions = np.array([0.0, math.pi, math.pi + 2 * L, 2 * math.pi + 2 * L])
+            self._area_E = 0.0
+
+    def _frames(self, T):
+        """Support point, normal and their T-derivatives at parameters ``T`` (m,).
+
+        Returns complex arrays ``a, da, n, dn`` of shape (m,): a plane vector
+        ``(x, y)`` is stored as ``x + iy`` (fewer array operations in the hot
+        loop: ``u^T v = Re(u conj(v))``, ``u x v = Im(conj(u) v)``, rotation
+        by +90 degrees is multiplication by ``i``).
+        """
+        T = np.mod(T, self._period)
+        mu = self._mu_c
+        if not self._rank1:
+            e = np.exp(1j * T)
+            if self._size == 0.0:
+                return np.full(T.shape, mu), np.zeros(T.shape, complex), e, 1j * e
+            # in the eigenframe (major axis first): n ∝ (cos psi, k sin psi)
+            c, s = e.real, e.imag
+            k = self._k
+            ks = k * s
+            den = c * c + ks * ks
+            n = (self._rot0 / np.sqrt(den)) * (c + 1j * ks)
+            dn = (1j * k / den) * n  # dphi/dpsi = k / den, dn/dphi = i n
+            l1, l2 = self._lam
+            # Sigma n / sqrt(n^T Sigma n) in the eigenframe, then rotated back
+            sig_den = l1 * c * c + l2 * ks * ks  # = den * n^T Sigma n
+            a = mu + self._rot0 * (l1 * c + 1j * (l2 * ks)) / np.sqrt(sig_den)
+            # da/dpsi = rho dn/dpsi with rho = det / (n^T Sigma n)^(3/2)
+            da = (self._det * (den / sig_den) ** 1.5) * dn
+            return a, da, n, dn
+        # rank 1
+        v = self._v_c
+        L = self._half
+        n0 = 1j * v
+        m = T.shape[0]
+        a = np.empty(m, complex)
+        da = np.zeros(m, complex)
+        n = np.empty(m, complex)
+        dn = np.zeros(m, complex)
+        j1, j2, j3 = self._junctions[1:]
+        cap1 = T < j1
+        flat1 = (T >= j1) & (T < j2)
+        cap2 = (T >= j2) & (T < j3)
+        flat2 = T >= j3
+        for mask, end, start in ((cap1, 1.0, 0.0), (cap2, -1.0, j2)):
+            # cap(+s) starts at normal -n0, cap(-s) at +n0; both turn by pi
+            nm = (-n0 * end) * np.exp(1j * (T[mask] - start))
+            n[mask] = nm
+            dn[mask] = 1j * nm
+            a[mask] = mu + end * L * v
+        a[flat1] = mu + (L - (T[flat1] - j1)) * v
+        da[flat1] = -v
+        n[flat1] = n0
+        a[flat2] = mu + ((T[flat2] - j3) - L) * v
+        da[flat2] = v
+        n[flat2] = -n0
+        return a, da, n, dn
+
+    def _kappa(self, T, idx=None):
+        """``kappa_i = 2 D_i / |p_i - a|^2`` at ``T`` (m,): (m, N), or (m,) for ``idx`` (m,)."""
+        a, _, n, _ = self._frames(T)
+        if idx is None:
+            d = self._P_c[None, :] - a[:, None]
+            return 2.0 * (d * np.conj(n)[:, None]).real / (d.real**2 + d.imag**2)
+        d = self._P_c[idx] - a
+        return 2.0 * (d * np.conj(n)).real / (d.real**2 + d.imag**2)
+
+    def _kappa_diff(self, T, ia, ib):
+        """``f = kappa_ia - kappa_ib`` and ``df/dT`` at ``T`` (m,)."""
+        a, da, n, dn = self._frames(T)
+        out = []
+        for idx in (ia, ib):
+            d = self._P_c[idx] - a
+            N = d.real**2 + d.imag**2
+            kap = 2.0 * (d * np.conj(n)).real / N
+            dD = (d * np.conj(dn)).real
+            dN = -2.0 * (d * np.conj(da)).real
+            out.append((kap, 2.0 * dD / N - kap * dN / N))
+        return out[0][0] - out[1][0], out[0][1] - out[1][1]
+
+    # ------------------------------------------------------------------
+    # boundedness certificate
+    def _validity_endpoints(self):
+        """Parameters where some ``D_i`` changes sign, and the pursuer ``i``.
+
+        Full rank / point: ``D_i = (p_i - mu)^T n - sqrt(n^T Sigma n) = 0``
+        implies ``n^T (d d^T - Sigma) n = 0``, ``d = p_i - mu``, a quadratic
+        form on the circle, ``A + B cos 2phi + C sin 2phi = 0``, solved in
+        closed form; spurious roots (``d^T n < 0``) only add test points.
+        Rank 1 caps: ``D_i = (p_i - a)^T n`` vanishes at ``n ⟂ p_i - a``.
+        """
+        P = self.pursuers
+        mu = self.center
+        if not self._rank1:
+            d = P - mu
+            M11 = d[:, 0] ** 2 - self.shape[0, 0]
+            M22 = d[:, 1] ** 2 - self.shape[1, 1]
+            M12 = d[:, 0] * d[:, 1] - self.shape[0, 1]
+            A = 0.5 * (M11 + M22)
+            B = 0.5 * (M11 - M22)
+            R = np.hypot(B, M12)
+            gam = np.arctan2(M12, B)
+            beta = np.arccos(np.clip(-A / np.maximum(R, 1e-300), -1.0, 1.0))
+            phis = (
+                0.5 * (gam[:, None] + beta[:, None] * np.array([1.0, -1.0, 1.0, -1.0]))
+                + np.array([0.0, 0.0, math.pi, math.pi])
+            ).ravel()
+            owner = np.repeat(np.arange(P.shape[0]), 4)
+            # psi from phi: tan(psi) = tan(phi - theta0) / k
+            x = phis - self._theta0
+            c, s = np.cos(x), np.sin(x)
+            k = self._k
+            T = x + np.arctan2((1.0 / k - 1.0) * s * c, c * c + s * s / k)
+            return np.mod(T, self._period), owner
+        v, L = self._v, self._half
+        phiv = math.atan2(v[1], v[0])
+        Ts, owners = [], []
+        for end, start in ((1.0, 0.0), (-1.0, math.pi + 2 * L)):
+            phi0 = phiv - math.pi / 2 + (math.pi if end < 0 else 0.0)
+            e = P - (mu + end * L * v)
+            ang = np.arctan2(e[:, 1], e[:, 0])
+            for sgn in (1.0, -1.0):
+                rel = np.mod(ang + sgn * math.pi / 2 - phi0, 2 * math.pi)
+                inside = rel <= math.pi
+                Ts.append(start + rel[inside])
+                owners.append(np.nonzero(inside)[0])
+        return np.concatenate(Ts), np.concatenate(owners)
+
+    def _certify_bounded(self):
+        """Bounded iff at every sign change of some ``D_i`` another pursuer bounds the ray.
+
+        The set of unbounded rays is closed; if it is not empty, one of its
+        boundary points is an endpoint of some validity interval (or the
+        whole boundary of E is uncovered, caught at the junctions), so
+        checking those finitely many points is an exact certificate.  The
+        ownership scan is evaluated in the same pass (one vectorised call).
+        """
+        Tv, own = self._validity_endpoints()
+        self._scan_T = np.linspace(0.0, self._period, self._scan_points, endpoint=False)
+        T = np.concatenate([Tv, self._junctions, self._scan_T])
+        K = self._kappa(T)
+        self._scan_K = K[-self._scan_points:]
+        nv = Tv.size
+        K = K[: nv + self._junctions.size]
+        K[np.arange(nv), own] = -np.inf  # a pursuer never bounds its own limiting ray
+        return bool(np.all(K.max(axis=1) > BOUNDED_RTOL / self._scale))
+
+    # ------------------------------------------------------------------
+    # exact ownership pieces
+    def _breakpoints(self, lo, hi, ia, ib, flo, fhi):
+        """Roots of ``f = kappa_ia - kappa_ib`` bracketed in ``[lo, hi]``, shape (K,).
+
+        ``flo``, ``fhi``: ``f`` at the bracket ends.  Newton's method with the
+        analytic ``df/dT`` from the secant of the bracket, safeguarded by
+        bisection (vectorised over all brackets).
+        """
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = lo - flo * (hi - lo) / (fhi - flo)
+        x = np.where(np.isfinite(x) & (x > lo) & (x < hi), x, 0.5 * (lo + hi))
+        for _ in range(_ROOT_MAX_ITER):
+            f, df = self._kappa_diff(x, ia, ib)
+            same = np.sign(f) == np.sign(flo)
+            lo = np.where(same, x, lo)
+            flo = np.where(same, f, flo)
+            hi = np.where(same, hi, x)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                new = x - f / df
+            out = ~((new >= lo) & (new <= hi))
+            new = np.where(out, 0.5 * (lo + hi), new)
+            step = np.abs(new - x)
+            x = new
+            # quadratic convergence: after a Newton step of size h the error is ~h^2
+            if np.all((step <= ROOT_STEP_TOL) & ~out | (hi - lo <= ROOT_XTOL) | (f == 0.0)):
+                break
+        return x
+
+    def _compute_pieces(self):
+        """Pieces ``(lo, hi, owner)`` covering one period, split at arc junctions."""
+        per = self._period
+        T = np.append(self._scan_T, per)
+        K = np.vstack([self._scan_K, self._scan_K[:1]])
+        owner = np.argmax(K, axis=1)
+        change = np.nonzero(owner[:-1] != owner[1:])[0]
+        lo, hi = T[change], T[change + 1]
+        oa, ob = owner[change], owner[change + 1]
+        flo = K[change, oa] - K[change, ob]
+        fhi = K[change + 1, oa] - K[change + 1, ob]
+        roots, right = [], []
+        # refine; if a third pursuer beats both at a root it owns a sliver: split the bracket
+        for _ in range(8):
+            if lo.size == 0:
+                break
+            x = self._breakpoints(lo, hi, oa, ob, flo, fhi)
+            Kx = self._kappa(x)
+            best = np.argmax(Kx, axis=1)
+            idx = np.arange(x.size)
+            kx = Kx[idx, oa]
+            ok = Kx[idx, best] <= kx + 1e-12 * np.abs(kx)
+            roots.append(x[ok])
+            right.append(ob[ok])
+            bad = ~ok
+            c = best[bad]
+            fc = Kx[bad, oa[bad]] - Kx[bad, c]  # < 0: c beats a at the root
+            lo, hi, oa, ob, flo, fhi = (
+                np.concatenate([lo[bad], x[bad]]),
+                np.concatenate([x[bad], hi[bad]]),
+                np.concatenate([oa[bad], c]),
+                np.concatenate([c, ob[bad]]),
+                np.concatenate([self._fdiff(lo[bad], oa[bad], c), -fc]),
+                np.concatenate([fc, Kx[bad, c] - Kx[bad, ob[bad]]]),
+            )
+        roots = np.mod(np.concatenate(roots) if roots else np.empty(0), per)
+        right = np.concatenate(right) if right else np.empty(0, dtype=int)
+        order = np.argsort(roots)
+        roots, right = roots[order], right[order]
+        if roots.size == 0:  # one owner all round (possible only in exotic cases)
+            roots, right = np.array([0.0]), owner[:1]
+        # cut points: breakpoints and junctions; a piece's owner is the right owner
+        # of the last breakpoint at or before its start (cyclically)
+        cuts = np.unique(np.concatenate([roots, self._junctions]))
+        k = np.searchsorted(roots, cuts, side="right") - 1  # -1 wraps to the last root
+        owners = right[k]
+        starts = np.append(cuts, cuts[0] + per)
+        keep = starts[1:] - starts[:-1] > 0.0
+        self._pieces = (starts[:-1][keep], starts[1:][keep], owners[keep])
+
+    def _fdiff(self, T, ia, ib):
+        """``kappa_ia - kappa_ib`` at ``T`` (m,)."""
+        return self._kappa_diff(T, ia, ib)[0]
+
+    @property
+    def pieces(self):
+        """``(lo, hi, owner)`` arrays of the boundary pieces in parameter ``T``."""
+        self._require_bounded()
+        if self._pieces is None:
+            self._compute_pieces()
+        return self._pieces
+
+    @property
+    def owners_present(self):
+        """Sorted indices of the pursuers that own a piece of the boundary, shape (k,)."""
+        if not self.bounded:
+            return np.arange(0, dtype=int)
+        return np.unique(self.pieces[2])
+
+    def _require_bounded(self):
+        if not self.bounded:
+            raise UnboundedCellError(
+                "the safe-reachable set is unbounded (some normal ray of the estimate "
+                "is bounded by no pursuer): area is infinite and the flux is undefined"
+            )
+
+    # ------------------------------------------------------------------
+    # quadrature
+    def _eval_nodes(self, sub_lo, width, sub_owner):
+        """Boundary geometry at the Gauss nodes of sub-intervals, flat arrays (S * G,)."""
+        x01, w01 = _gauss01(self._gauss)
+        T = sub_lo[:, None] + x01 * width[:, None]
+        a, da, n, dn = self._frames(T.ravel())
+        owner = np.repeat(sub_owner, self._gauss)
+        p = self._P_c[owner]
+        d = p - a
+        D = (d * np.conj(n)).real
+        r = (d.real**2 + d.imag**2) / (2.0 * D)
+        dN = -2.0 * (d * np.conj(da)).real
+        dD = (d * np.conj(dn)).real
+        dr = dN / (2.0 * D) - r * dD / D
+        q = a + r * n
+        dq = da + dr * n + r * dn
+        return dict(T=T.ravel(), W=(w01 * width[:, None]).ravel(), owner=owner, a=a, da=da,
+                    n=n, dn=dn, p=p, D=D, r=r, q=q, dq=dq)
+
+    def _node_data(self):
+        """Quadrature nodes and the boundary geometry there (cached), flat arrays (m,).
+
+        Each piece is split into sub-intervals of at most ``period /
+        subintervals``; a sub-interval whose Green integrand has Legendre
+        tail coefficients above ``QUAD_RTOL`` (relative to the area) is
+        halved, up to ``_MAX_REFINE`` times.  This resolves the sharp peaks
+        of ``r`` in nearly unbounded cells without cost in the common case.
+        """
+        if self._nodes is not None:
+            return self._nodes
+        lo, hi, own = self.pieces
+        hmax = self._period / self._subintervals
+        m = np.maximum(np.ceil((hi - lo) / hmax).astype(int), 1)
+        piece = np.repeat(np.arange(lo.size), m)
+        first = np.repeat(np.cumsum(m) - m, m)
+        j = np.arange(piece.size) - first
+        width = ((hi - lo) / m)[piece]
+        sub_lo = lo[piece] + j * width
+        sub_owner = own[piece]
+        tail = _legendre_tail(self._gauss)
+        done = []
+        todo = self._eval_nodes(sub_lo, width, sub_owner)
+        total = None
+        for level in range(_MAX_REFINE + 1):
+            f = (np.conj(todo["q"] - self._mu_c) * todo["dq"]).imag.reshape(-1, self._gauss)
+            if total is None:
+                total = abs(0.5 * np.dot(todo["W"], f.ravel()))
+            # Legendre coefficients decay like c_k ~ c_0 rho^k and the Gauss rule
+            # is exact to degree 2G - 1, so its error is ~ c_0 rho^(2G) ~ c_tail^2 / c_0
+            coef = np.abs(f @ tail.T)
+            c0 = np.maximum(coef[:, 0], np.abs(f).mean(axis=1))
+            err = coef[:, 1:].max(axis=1) ** 2 / np.maximum(c0, 1e-300) * width
+            bad = err > QUAD_RTOL * total * (width / self._period)
+            if level == _MAX_REFINE or not np.any(bad):
+                done.append(todo)
+                break
+            keep = np.repeat(~bad, self._gauss)
+            done.append({key: val[keep] for key, val in todo.items()})
+            half = 0.5 * width[bad]
+            sub_lo = np.concatenate([sub_lo[bad], sub_lo[bad] + half])
+            width = np.concatenate([half, half])
+            sub_owner = np.concatenate([sub_owner[bad], sub_owner[bad]])
+            todo = self._eval_nodes(sub_lo, width, sub_owner)
+        if len(done) == 1:
+            self._nodes = done[0]
+        else:
+            self._nodes = {key: np.concatenate([blk[key] for blk in done]) for key in done[0]}
+        return self._nodes
+
+    @property
+    def n_nodes(self):
+        """Number of quadrature nodes (boundary evaluations) used."""
+        return int(self._node_data()["T"].size) if self.bounded else 0
+
+    @property
+    def area(self):
+        """Area by Green's theorem, ``1/2 \\oint (q - mu) x q' dT``; ``inf`` if unbounded."""
+        if not self.bounded:
+            return math.inf
+        nd = self._node_data()
+        return float(0.5 * np.dot(nd["W"], (np.conj(nd["q"] - self._mu_c) * nd["dq"]).imag))
+
+    @property
+    def area_by_rays(self):
+        """Area as ``area(E) + \\int (r t^T a' + r^2/2 t^T n') dT`` (sum of normal-ray strips)."""
+        if not self.bounded:
+            return math.inf
+        nd = self._node_data()
+        t = 1j * nd["n"]
+        r = nd["r"]
+        integrand = r * (nd["da"] * np.conj(t)).real + 0.5 * r * r * (nd["dn"] * np.conj(t)).real
+        return float(self._area_E + np.dot(nd["W"], integrand))
+
+    @property
+    def perimeter(self):
+        """Length of the cell boundary, ``\\oint |q'| dT``."""
+        self._require_bounded()
+        nd = self._node_data()
+        return float(np.dot(nd["W"], np.abs(nd["dq"])))
+
+    def _flux_integrands(self, method):
+        """Per-node flux integrand of the owner times the weight, complex (m,)."""
+        if method in self._fluxes:
+            return self._fluxes[method]
+        nd = self._node_data()
+        W = nd["W"]
+        if method == "explicit":
+            # (p - q)/D * (n x q')
+            val = (nd["p"] - nd["q"]) * (W * (np.conj(nd["n"]) * nd["dq"]).imag / nd["D"])
+        elif method == "implicit":
+            diff = nd["q"] - nd["p"]
+            w = diff / np.abs(diff)
+            val = w * (-W * np.abs(nd["dq"]) / np.abs(nd["n"] - w))
+        else:
+            raise ValueError(f"method must be 'explicit' or 'implicit', got {method!r}")
+        self._fluxes[method] = val
+        return val
+
+    def flux(self, method="explicit"):
+        """Area flux ``dA/dp_i`` of every pursuer, shape (N, 2) (zero for non-owners).
+
+        Raises
+        ------
+        UnboundedCellError
+            If the cell is unbounded.
+        """
+        self._require_bounded()
+        val = self._flux_integrands(method)
+        owner = self._node_data()["owner"]
+        N = self.pursuers.shape[0]
+        out = np.empty((N, 2))
+        out[:, 0] = np.bincount(owner, val.real, minlength=N)
+        out[:, 1] = np.bincount(owner, val.imag, minlength=N)
+        return out
+
+    def flux_pursuer(self, i, method="explicit"):
+        """Flux ``dA/dp_i`` of one pursuer, shape (2,).
+
+        Integrates over pursuer ``i``'s own pieces only: the integrand
+        involves ``p_i`` and the estimate, and the piece ends involve only the
+        neighbours that share an endpoint with it (the distributed policy).
+        """
+        self._require_bounded()
+        val = self._flux_integrands(method)
+        z = val[self._node_data()["owner"] == int(i)].sum()
+        return np.array([z.real, z.imag])
+
+    def flux_center(self, method="explicit"):
+        """Centre flux ``dA/dmu``, shape (2,).
+
+        ``explicit``: ``\\oint n_cell ds - \\sum_i dA/dp_i`` (the closed-curve
+        term vanishes up to quadrature error); ``implicit``:
+        ``\\sum_i \\int n/|n - w| ds``.
+        """
+        self._require_bounded()
+        nd = self._node_data()
+        if method == "explicit":
+            ring = np.dot(nd["W"], -1j * nd["dq"])  # n_cell ds = -i dq
+            z = ring - self._flux_integrands("explicit").sum()
+        elif method == "implicit":
+            diff = nd["q"] - nd["p"]
+            w = diff / np.abs(diff)
+            z = np.dot(nd["W"] * np.abs(nd["dq"]) / np.abs(nd["n"] - w), nd["n"])
+        else:
+            raise ValueError(f"method must be 'explicit' or 'implicit', got {method!r}")
+        return np.array([z.real, z.imag])
+
+    # ------------------------------------------------------------------
+    def boundary(self, n=200):
+        """``n`` boundary points, evenly spaced in the parameter, and their owners.
+
+        Returns
+        -------
+        points : ndarray, shape (n, 2)
+        owner : ndarray of int, shape (n,)
+        """
+        self._require_bounded()
+        T = np.linspace(0.0, self._period, int(n), endpoint=False)
+        return self._points_at(T)
+
+    def _points_at(self, T):
+        lo, hi, own = self.pieces
+        Tm = np.mod(T - lo[0], self._period) + lo[0]
+        k = np.clip(np.searchsorted(lo, Tm, side="right") - 1, 0, lo.size - 1)
+        owner = own[k]
+        return self._ray_points(Tm, owner), owner
+
+    def _ray_points(self, T, owner):
+        """``q = a + r_owner n`` at parameters ``T`` (m,), as an (m, 2) real array."""
+        a, _, nrm, _ = self._frames(T)
+        d = self._P_c[owner] - a
+        q = a + (d.real**2 + d.imag**2) / (2.0 * (d * np.conj(nrm)).real) * nrm
+        return np.column_stack([q.real, q.imag])
+
+    def piece_points(self, n=200):
+        """Boundary polylines per piece, for drawing: list of ``(owner, points (m, 2))``."""
+        lo, hi, own = self.pieces
+        out = []
+        for start, stop, o in zip(lo, hi, own):
+            m = max(int(n * (stop - start) / self._period) + 2, 2)
+            T = np.linspace(start, stop, m)
+            # the piece's own owner also at its ends (shared with the neighbours)
+            out.append((int(o), self._ray_points(T, np.full(m, o))))
+        return out

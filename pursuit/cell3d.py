@@ -1,0 +1,559 @@
+"""The 3-D uncertainty-aware safe-reachable cell and its volume flux.
+
+The cell of an evader known to lie in the ellipsoid ``E = E(mu, Sigma)``,
+chased by pursuers ``p_1 .. p_N``, is (paper eq. 3, Fig. 6)
+
+.. math::  V_E = \\{q \\mid \\operatorname{dist}(q, E) \\le \\min_i |q - p_i|\\}.
+
+Normal-bundle parametrisation
+-----------------------------
+Every point outside the convex set ``E`` is ``q = a + t n`` for a unique pair
+``(a, n)`` of the normal bundle of ``E`` (``a`` the closest point of ``E``,
+``n`` a unit outward normal there) and ``t = dist(q, E) > 0``.  Along such a
+ray ``|q - p_i| >= t`` holds exactly for ``t <= r_i`` with
+
+.. math::  r_i = \\frac{|p_i - a|^2}{2 (p_i - a)^T n}
+           = \\frac{1}{\\kappa_i},\\qquad
+           \\kappa_i = \\frac{2 (p_i - a)^T n}{|p_i - a|^2},
+
+and for every ``t`` when ``kappa_i <= 0`` (pursuer ``i`` never bounds the
+ray).  The cell is ``E`` plus the segments ``0 <= t <= r = 1 / max_i kappa_i``;
+the pursuer attaining the maximum owns that point of the boundary.  Working
+with ``kappa`` keeps every quantity finite.
+
+The normal bundle is parametrised by the unit sphere through the nearest-point
+map of a sphere around ``mu``: for a unit vector ``u``, ``z = mu + R u`` with
+``R = 2 sqrt(lambda_max(Sigma))`` lies outside ``E``, ``a = proj_E(z)`` and
+``n = (z - a)/|z - a|``.  This is a bijection ``S^2 -> normal bundle`` for
+every positive semidefinite ``Sigma``: for a full ellipsoid, for flat discs
+and segments (whose faces carry a whole family of ``a`` with one normal, which
+the classic parametrisation by ``n`` alone misses) and for ``Sigma = 0``
+(``a = mu``, ``n = u``: the ordinary Voronoi cell of ``mu``).
+
+Boundedness
+-----------
+The ray of ``(a, n)`` is unbounded iff ``(p_i - a)^T n <= 0`` for all ``i``,
+i.e. ``p_i^T n <= h_E(n)`` with the support function
+``h_E(n) = mu^T n + sqrt(n^T Sigma n)``.  So ``V_E`` is unbounded iff some
+direction has ``h_P(n) <= h_E(n)`` with ``P = conv{p_i}``; by compactness this
+is the negation of ``E subset int P``.  With the facets ``a_k^T x <= b_k``
+(unit ``a_k``) of ``P`` the exact certificate is the margin
+
+.. math::  m = \\min_k \\; b_k - h_E(a_k) = \\min_{|n|=1} \\; h_P(n) - h_E(n)
+
+(the distance from ``E`` to the boundary of ``P``), and ``V_E`` is bounded iff
+``m > 0``.  Fewer than four or coplanar pursuers give an empty interior.
+
+Volume and flux
+---------------
+An icosphere in ``u`` is mapped to the boundary surface; triangles whose
+vertices have different owners are cut along the ownership curves
+``kappa_i = kappa_j`` of the linearly interpolated ``kappa`` (exact for
+``Sigma = 0``), so that every piece is meshed on its own and the surface stays
+closed.  The volume follows from the divergence theorem over the
+triangulated surface.  On the piece of pursuer ``i`` (``dS`` surface area,
+``nu`` the unit outward normal of the cell surface, ``w = (q - p_i)/|q - p_i|``):
+
+explicit (Prop. 1, the boundary moves with ``dq/dp_i = n (dr_i/dp_i)^T``)
+    ``dV/dp_i = int (p_i - q)/((p_i - a)^T n) (n^T nu) dS``
+implicit (Prop. 2 with ``f_i = dist(q, E) - |q - p_i|``)
+    ``dV/dp_i = - int w / |n - w| dS``
+
+and ``dV/dmu = int n / |n - w| dS = - sum_i dV/dp_i`` (Lemma 1).  As
+``Sigma -> 0`` these tend to ``A_i (p_i - c_i)/|p_i - mu|`` with the area
+``A_i`` and centroid ``c_i`` of the shared Voronoi face (move-to-centroid).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from setmem.projection import secular_multiplier
+
+try:  # share the facade's exception when it exists
+    from .reachable import UnboundedCellError
+except ImportError:  # pragma: no cover - depends on which modules exist
+
+    class UnboundedCellError(ValueError):
+        """The safe-reachable set is unbounded, so it has no finite size or flux."""
+
+
+__all__ = ["Cell3D", "UnboundedCellError", "icosphere", "containment_margin"]
+
+#: Default icosphere subdivision level (10 * 4**level + 2 vertices).
+DEFAULT_LEVEL = 4
+#: Eigenvalues below this fraction of the largest are exact zeros (as in setmem).
+RANK_RTOL = 1e-13
+
+
+# ----------------------------------------------------------------------
+# geometry helpers
+@functools.lru_cache(maxsize=8)
+def icosphere(level):
+    """Geodesic triangulation of the unit sphere, built once per level.
+
+    Parameters
+    ----------
+    level : int
+        Number of 4-to-1 subdivisions of the icosahedron.
+
+    Returns
+    -------
+    verts : ndarray, shape (V, 3)
+        Unit vertices, ``V = 10 * 4**level + 2``.  The vertices of level
+        ``k`` are the first ones of every finer level.
+    tris : ndarray of int, shape (T, 3)
+        Counter-clockwise seen from outside, ``T = 20 * 4**level``.
+    edges : ndarray of int, shape (E, 2)
+        Unique edges ``(low, high)``.
+    tri_edges : ndarray of int, shape (T, 3)
+        Column ``s`` is the edge between corners ``s`` and ``s + 1 (mod 3)``.
+    """
+    level = int(level)
+    if level < 0:
+        raise ValueError(f"level must be >= 0, got {level}")
+    g = (1.0 + 5.0**0.5) / 2.0
+    v = np.array(
+        [[-1, g, 0], [1, g, 0], [-1, -g, 0], [1, -g, 0],
+         [0, -1, g], [0, 1, g], [0, -1, -g], [0, 1, -g],
+         [g, 0, -1], [g, 0, 1], [-g, 0, -1], [-g, 0, 1]], dtype=float)
+    t = np.array(
+        [[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11],
+         [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
+         [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9],
+         [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]])
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    for _ in range(level):
+        edges, inv = _edges(t)
+        mid = v[edges[:, 0]] + v[edges[:, 1]]
+        mid /= np.linalg.norm(mid, axis=1, keepdims=True)
+        m = len(v) + inv  # (T, 3): midpoint of side s
+        v = np.vstack([v, mid])
+        t = np.concatenate([
+            np.column_stack([t[:, 0], m[:, 0], m[:, 2]]),
+            np.column_stack([t[:, 1], m[:, 1], m[:, 0]]),
+            np.column_stack([t[:, 2], m[:, 2], m[:, 1]]),
+            m,
+        ])
+    edges, inv = _edges(t)
+    for arr in (v, t, edges, inv):
+        arr.flags.writeable = False
+    return v, t, edges, inv
+
+
+def _edges(tris):
+    """Unique sorted edges of a triangle list and the edge index of each side."""
+    sides = np.stack([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]], axis=1)
+    sides = np.sort(sides, axis=2).reshape(-1, 2)
+    edges, inv = np.unique(sides, axis=0, return_inverse=True)
+    return edges, inv.reshape(-1, 3)
+
+
+def containment_margin(center, shape, pursuers):
+    """Exact boundedness certificate ``min_k b_k - h_E(a_k)`` (see module notes).
+
+    Parameters
+    ----------
+    center : ndarray, shape (3,)
+    shape : ndarray, shape (3, 3)
+    pursuers : ndarray, shape (N, 3)
+
+    Returns
+    -------
+    float
+        The distance from ``E`` to the boundary of ``conv{p_i}`` when ``E``
+        lies inside it (the cell is bounded iff the margin is positive), a
+        value ``<= 0`` otherwise, ``-inf`` when the hull is flat or has fewer
+        than four points.
+    """
+    P = np.asarray(pursuers, dtype=float)
+    if P.shape[0] < 4:
+        return -np.inf
+    try:
+        hull = ConvexHull(P)
+    except QhullError:  # coplanar or collinear pursuers: flat hull
+        return -np.inf
+    A, b = hull.equations[:, :3], -hull.equations[:, 3]  # A x <= b, |A_k| = 1
+    h = A @ center + np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", A, shape, A), 0.0))
+    return float(np.min(b - h))
+
+
+def _fibonacci_sphere(n):
+    """``n`` nearly uniform unit vectors (golden-angle spiral), shape (n, 3)."""
+    k = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * k / n
+    phi = np.pi * (1.0 + 5.0**0.5) * k
+    s = np.sqrt(np.maximum(1.0 - z * z, 0.0))
+    return np.column_stack([s * np.cos(phi), s * np.sin(phi), z])
+
+
+def _unit(x):
+    return x / np.linalg.norm(x, axis=-1, keepdims=True)
+
+
+def _clip_polygons(G, c):
+    """Region ``{lambda : G[:, :, d] . lambda >= 0 for all d}`` of each triangle.
+
+    Parameters
+    ----------
+    G : ndarray, shape (M, 3, N)
+        Corner values of the linear functions ``kappa_c - kappa_d``; column
+        ``c`` (identically zero) is skipped.
+    c : int
+
+    Returns
+    -------
+    lam : ndarray, shape (M, L, 3)
+        Barycentric polygon vertices in counter-clockwise order (padded).
+    cnt : ndarray of int, shape (M,)
+        Number of vertices; below 3 means empty.
+    """
+    M, _, N = G.shape
+    L = 3 + N
+    lam = np.zeros((M, L, 3))
+    lam[:, :3] = np.eye(3)
+    cnt = np.full(M, 3)
+    ar = np.arange(L)
+    cuts = np.min(G, axis=1) < 0.0  # (M, N): d beats c at some corner, so it may cut
+    for d in range(N):
+        if d == c:
+            continue
+        rows = np.flatnonzero(cuts[:, d] & (cnt >= 3))
+        if rows.size == 0:
+            continue
+        m = rows.size
+        P = lam[rows]
+        k = cnt[rows]
+        h = P @ G[rows, :, d][:, :, None]
+        h = h[:, :, 0]
+        valid = ar[None, :] < k[:, None]
+        nxt = np.where(ar[None, :] + 1 < k[:, None], ar[None, :] + 1, 0)
+        r2 = np.arange(m)[:, None]
+        Pn, hn = P[r2, nxt], h[r2, nxt]
+        keep = valid & (h >= 0)
+        cross = valid & ((h >= 0) != (hn >= 0))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = np.where(cross, h / (h - hn), 0.0)
+        hit = P + t[:, :, None] * (Pn - P)
+        # each old vertex emits (itself if kept, then the crossing if any)
+        cand = np.stack([P, hit], axis=2).reshape(m, 2 * L, 3)
+        flag = np.stack([keep, cross], axis=2).reshape(m, 2 * L)
+        order = np.argsort(~flag, axis=1, kind="stable")[:, :L]
+        lam[rows] = cand[r2, order]
+        cnt[rows] = np.minimum(np.count_nonzero(flag, axis=1), L)
+    return lam, cnt
+
+
+def _cross(x, y):
+    """Row-wise cross product of (m, 3) arrays (faster than ``np.cross``)."""
+    return np.column_stack([
+        x[:, 1] * y[:, 2] - x[:, 2] * y[:, 1],
+        x[:, 2] * y[:, 0] - x[:, 0] * y[:, 2],
+        x[:, 0] * y[:, 1] - x[:, 1] * y[:, 0],
+    ])
+
+
+# ----------------------------------------------------------------------
+class Cell3D:
+    """Uncertainty-aware safe-reachable cell of an ellipsoid in 3-D.
+
+    Parameters
+    ----------
+    center : ndarray, shape (3,)
+        Centre ``mu`` of the evader's uncertainty ellipsoid.
+    shape : ndarray, shape (3, 3)
+        Symmetric positive semidefinite shape ``Sigma`` (singular allowed,
+        ``0`` is the point ``mu``).
+    pursuers : ndarray, shape (N, 3)
+        Pursuer positions, all outside the ellipsoid.
+    level : int, optional
+        Icosphere level of the surface mesh (default :data:`DEFAULT_LEVEL`).
+
+    Attributes
+    ----------
+    bounded : bool
+        Exact certificate ``E subset int conv{p_i}`` (see :attr:`margin`).
+    margin : float
+        ``min_k b_k - h_E(a_k)`` over the facets of the pursuers' hull.
+    area : float
+        The VOLUME of the cell (``inf`` when unbounded); named like the 2-D
+        area for a common interface.
+
+    Notes
+    -----
+    Inputs are trusted (the facade :class:`pursuit.SafeReachableSet`
+    validates).  The work happens in the eigenbasis of ``Sigma`` relative to
+    ``mu``; results are rotated back.  The mesh error is ``O(h^2)`` in the
+    mesh width ``h``: about ``1e-3`` relative at level 4.
+    """
+
+    def __init__(self, center, shape, pursuers, level=None):
+        self.center = np.array(center, dtype=float)
+        self.shape = np.array(shape, dtype=float)
+        self.pursuers = np.array(pursuers, dtype=float)
+        self.level = DEFAULT_LEVEL if level is None else int(level)
+        w, V = np.linalg.eigh(0.5 * (self.shape + self.shape.T))
+        wmax = max(float(w[-1]), 0.0)
+        self._w = np.where(w <= RANK_RTOL * wmax, 0.0, w)
+        self._V = V
+        self._R = 2.0 * np.sqrt(wmax)  # radius of the parametrising sphere
+        self._P = (self.pursuers - self.center) @ V  # pursuers in the eigenframe
+        self._Psq = np.sum(self._P**2, axis=1)
+        self.margin = containment_margin(self.center, self.shape, self.pursuers)
+        self.bounded = bool(self.margin > 0.0)
+        self._mesh = self._build() if self.bounded else None
+        self.area = self._mesh["volume"] if self.bounded else float("inf")
+        self._flux_cache = {}
+
+    # ------------------------------------------------------------------
+    # pointwise evaluation (eigenframe, relative to mu)
+    def _bundle(self, U):
+        """Normal-bundle pairs ``(a, n)`` of the unit parameters ``U`` (m, 3)."""
+        if self._R == 0.0:
+            return np.zeros_like(U), U
+        w = self._w
+        Z = self._R * U
+        t = secular_multiplier(w, Z)
+        pos = w > 0
+        A = np.zeros_like(Z)
+        A[:, pos] = w[pos] * Z[:, pos] / (w[pos] + t[:, None])  # zero on null axes
+        return A, _unit(Z - A)
+
+    def _evaluate(self, U):
+        """Pointwise cell data at unit parameters ``U``, shape (m, 3).
+
+        Returns a dict with ``a``, ``n``, ``q`` (m, 3), ``kappa`` (m, N),
+        ``owner`` (m,) and ``r`` (m,).
+        """
+        a, n = self._bundle(U)
+        Pn = n @ self._P.T                               # p_i^T n
+        an = np.sum(a * n, axis=1)
+        nsq = self._Psq[None, :] - 2.0 * (a @ self._P.T) + np.sum(a * a, axis=1)[:, None]
+        kappa = 2.0 * (Pn - an[:, None]) / nsq
+        owner = np.argmax(kappa, axis=1)
+        kmax = kappa[np.arange(len(owner)), owner]
+        # a bounded cell has kmax > 0 everywhere; guard round-off near-critical
+        r = 1.0 / np.maximum(kmax, 1e-300)
+        return {"a": a, "n": n, "q": a + r[:, None] * n, "kappa": kappa, "owner": owner, "r": r}
+
+    # ------------------------------------------------------------------
+    def _build(self):
+        """Mesh the boundary surface piece by piece; volume by divergence.
+
+        Triangles of the icosphere whose corners have one owner are kept.  In
+        a mixed triangle the ``kappa_c`` are interpolated linearly in
+        barycentric coordinates and the region of each pursuer, the convex
+        polygon ``{kappa_c >= kappa_d for all d}``, is cut out (vectorised
+        Sutherland-Hodgman) and fanned into triangles.  This also finds a
+        piece that crosses an edge between two other owners.  On an edge
+        the cut depends only on the edge's end values, so neighbouring
+        triangles agree and the surface is closed.  The cut vertices are
+        then mapped exactly, ``q = a + n / max_i kappa_i``; for ``Sigma = 0``
+        the ``kappa_i`` are linear in ``u`` and the cut is exact.
+        """
+        U0, tris, _, _ = icosphere(self.level)
+        nv = len(U0)
+        base = self._evaluate(U0)
+        own, kap = base["owner"], base["kappa"]
+        o = own[tris]
+        pure = (o[:, 0] == o[:, 1]) & (o[:, 1] == o[:, 2])
+        out_t, out_o = [tris[pure]], [o[pure, 0]]
+
+        mixed = np.flatnonzero(~pure)
+        Tm = tris[mixed]
+        K = kap[Tm]                                   # (M, 3 corners, N)
+        N = K.shape[2]
+        polys, owners = [], []
+        # the region of c can be nonempty only if c beats each d at some corner
+        best = np.max(K[:, :, :, None] - K[:, :, None, :], axis=1)  # (M, c, d)
+        best[:, np.arange(N), np.arange(N)] = 1.0
+        cand_all = np.all(best > 0.0, axis=2)                        # (M, c)
+        for c in range(N):
+            idx = np.flatnonzero(cand_all[:, c])
+            if idx.size == 0:
+                continue
+            G = K[idx, :, c:c + 1] - K[idx]           # kappa_c - kappa_d at corners
+            lam, cnt = _clip_polygons(G, c)
+            keep = cnt >= 3
+            polys.append((idx[keep], lam[keep], cnt[keep]))
+            owners.append(c)
+
+        # fan triangulation; corners that are original vertices keep their index
+        new_lam, new_tri, tri_rows, fan_t, fan_o = [], [], [], [], []
+        offset = nv
+        for (idx, lam, cnt), c in zip(polys, owners):
+            M, L = lam.shape[:2]
+            is_corner = np.isclose(lam.max(axis=2), 1.0, rtol=0.0, atol=0.0)
+            corner_id = Tm[idx][np.arange(M)[:, None], np.argmax(lam, axis=2)]
+            valid = np.arange(L)[None, :] < cnt[:, None]
+            fresh = valid & ~is_corner
+            vid = np.where(is_corner, corner_id, -1)
+            vid[fresh] = offset + np.arange(np.count_nonzero(fresh))
+            offset += np.count_nonzero(fresh)
+            new_lam.append(lam[fresh])
+            tri_rows.append(np.repeat(idx, np.count_nonzero(fresh, axis=1)))
+            for k in range(1, L - 1):
+                ok = k + 1 < cnt
+                fan_t.append(np.column_stack([vid[ok, 0], vid[ok, k], vid[ok, k + 1]]))
+                fan_o.append(np.full(np.count_nonzero(ok), c))
+        if new_lam:
+            lam = np.concatenate(new_lam)
+            rows = np.concatenate(tri_rows)
+            Unew = _unit(np.einsum("ms,msk->mk", lam, U0[Tm[rows]]))
+        else:
+            Unew = np.empty((0, 3))
+        extra = self._evaluate(Unew)
+        data = {key: np.concatenate([base[key], extra[key]]) for key in ("a", "n", "q", "kappa")}
+        T = np.concatenate(out_t + fan_t)
+        owner = np.concatenate(out_o + fan_o)
+        Q = data["q"][T]  # (T, 3 corners, 3)
+        volume = float(np.sum(Q[:, 0] * _cross(Q[:, 1], Q[:, 2]))) / 6.0
+        data.update(tris=T, owner=owner, volume=volume)
+        return data
+
+    # ------------------------------------------------------------------
+    @property
+    def owners_present(self):
+        """Sorted indices of the pursuers owning part of the boundary, shape (k,)."""
+        if not self.bounded:
+            return np.arange(0, dtype=int)
+        return np.unique(self._mesh["owner"])
+
+    def _require_bounded(self, what):
+        if not self.bounded:
+            raise UnboundedCellError(
+                f"the safe-reachable cell is unbounded (the ellipsoid is not inside the "
+                f"interior of the pursuers' convex hull, margin {self.margin:.3g}): "
+                f"{what} is undefined"
+            )
+
+    def _corners(self, sel):
+        """Corner data of the selected mesh triangles, each as 3 arrays (m, 3)."""
+        m = self._mesh
+        T = m["tris"][sel]
+        own = m["owner"][sel]
+        q = [m["q"][T[:, s]] for s in range(3)]
+        a = [m["a"][T[:, s]] for s in range(3)]
+        n = [m["n"][T[:, s]] for s in range(3)]
+        A = 0.5 * _cross(q[1] - q[0], q[2] - q[0])  # nu dS of the flat triangle
+        return q, a, n, A, self._P[own]
+
+    def _triangle_terms(self, sel, method):
+        """Per-triangle flux integrands of the owning pursuer, eigenframe.
+
+        The integrand is averaged over the three corners (exact for the
+        planar pieces of the point limit) and multiplied by the triangle's
+        area vector ``A = nu dS``.
+
+        Returns
+        -------
+        F : ndarray, shape (m, 3)
+            Each triangle's contribution to ``dV/dp_owner``.
+        A : ndarray, shape (m, 3)
+            Its area vector.
+        """
+        q, a, n, A, p = self._corners(sel)
+        F = np.zeros_like(A)
+        if method == "explicit":
+            for s in range(3):
+                den = np.sum((p - a[s]) * n[s], axis=1)              # (p - a)^T n > 0
+                F += (p - q[s]) * (np.sum(n[s] * A, axis=1) / den)[:, None]
+        elif method == "implicit":
+            dS = np.linalg.norm(A, axis=1)
+            for s in range(3):
+                wv = _unit(q[s] - p)
+                F -= wv * (dS / np.linalg.norm(n[s] - wv, axis=1))[:, None]
+        else:
+            raise ValueError(f"method must be 'explicit' or 'implicit', got {method!r}")
+        return F / 3.0, A
+
+    def flux(self, method="explicit"):
+        """Volume flux ``dV/dp_i`` of every pursuer.
+
+        Parameters
+        ----------
+        method : {"explicit", "implicit"}
+            Paper Prop. 1 (boundary Jacobian) or Prop. 2 (implicit boundary).
+
+        Returns
+        -------
+        ndarray, shape (N, 3)
+            Row ``i`` is zero when pursuer ``i`` owns no boundary.
+        """
+        self._require_bounded("the flux")
+        if method not in self._flux_cache:
+            F, _ = self._triangle_terms(slice(None), method)
+            own = self._mesh["owner"]
+            N = len(self._P)
+            out = np.column_stack([np.bincount(own, F[:, k], minlength=N) for k in range(3)])
+            self._flux_cache[method] = out @ self._V.T
+        return self._flux_cache[method].copy()
+
+    def flux_pursuer(self, i, method="explicit"):
+        """``dV/dp_i`` from pursuer ``i``'s own boundary piece only, shape (3,)."""
+        self._require_bounded("the flux")
+        i = int(i)
+        if not 0 <= i < len(self._P):
+            raise IndexError(f"pursuer index {i} out of range for {len(self._P)} pursuers")
+        F, _ = self._triangle_terms(self._mesh["owner"] == i, method)
+        return np.sum(F, axis=0) @ self._V.T
+
+    def flux_center(self, method="explicit"):
+        """``dV/dmu``, shape (3,).
+
+        ``"explicit"``: ``int (I - n (dr/dp)^T)^T nu dS = oint nu dS - sum_i
+        dV/dp_i``; ``"implicit"``: ``int n / |n - w| dS``.  Both equal
+        ``-sum_i dV/dp_i`` (Lemma 1) up to the mesh error.
+        """
+        self._require_bounded("the flux")
+        if method == "explicit":
+            F, A = self._triangle_terms(slice(None), method)
+            return (np.sum(A, axis=0) - np.sum(F, axis=0)) @ self._V.T
+        if method == "implicit":
+            q, a, n, A, p = self._corners(slice(None))
+            dS = np.linalg.norm(A, axis=1)
+            G = np.zeros(3)
+            for s in range(3):
+                wv = _unit(q[s] - p)
+                G += np.sum(n[s] * (dS / np.linalg.norm(n[s] - wv, axis=1))[:, None], axis=0)
+            return (G / 3.0) @ self._V.T
+        raise ValueError(f"method must be 'explicit' or 'implicit', got {method!r}")
+
+    # ------------------------------------------------------------------
+    def boundary(self, n=500):
+        """``n`` points of the cell boundary and their owners.
+
+        The parameters are a golden-angle spiral on the unit sphere mapped
+        through the normal bundle (module notes), so the points are spread
+        over the whole surface but not uniformly in area.
+
+        Returns
+        -------
+        points : ndarray, shape (n, 3)
+        owner : ndarray of int, shape (n,)
+        """
+        self._require_bounded("the boundary")
+        ev = self._evaluate(_fibonacci_sphere(int(n)))
+        return self.center + ev["q"] @ self._V.T, ev["owner"]
+
+    def mesh(self):
+        """Triangulated outer boundary surface, for plotting.
+
+        Returns
+        -------
+        vertices : ndarray, shape (V, 3)
+        triangles : ndarray of int, shape (T, 3)
+            Counter-clockwise seen from outside.
+        owner : ndarray of int, shape (T,)
+            The pursuer that owns each triangle.
+        """
+        self._require_bounded("the boundary mesh")
+        m = self._mesh
+        return self.center + m["q"] @ self._V.T, m["tris"].copy(), m["owner"].copy()
+
+    def __repr__(self):
+        return (f"Cell3D(bounded={self.bounded}, volume={self.area:.6g}, "
+                f"pursuers={len(self._P)}, level={self.level})")

@@ -1,0 +1,222 @@
+"""Public facade: the uncertainty-aware safe-reachable set of an ellipsoidal estimate.
+
+.. math::  V_E = \\{q \\mid \\operatorname{dist}(q, E) \\le \\min_i |q - p_i|\\},
+           \\qquad E = E(\\mu, \\Sigma),
+
+the points an evader known only to lie in ``E`` can reach before any pursuer
+(paper eq. 3).  :class:`SafeReachableSet` validates its inputs once and
+dispatches to :class:`pursuit.cell2d.Cell2D` (2-D) or
+:class:`pursuit.cell3d.Cell3D` (3-D), which share one interface.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from setmem import Ellipsoid
+
+__all__ = ["SafeReachableSet", "UnboundedCellError"]
+
+#: A pursuer whose gauge ``sqrt((p-mu)^T Sigma^-1 (p-mu))`` is below ``1 + INSIDE_RTOL``
+#: is inside or on the estimate and is rejected.
+INSIDE_RTOL = 1e-9
+#: Pursuers closer than ``COINCIDENT_RTOL`` times the configuration's size coincide.
+COINCIDENT_RTOL = 1e-12
+
+
+class UnboundedCellError(ValueError):
+    """The safe-reachable set is unbounded: its area is infinite, its flux undefined."""
+
+
+def _inside_or_on(estimate, P):
+    """Rows of ``P`` (m, d) inside or on ``estimate``: gauge^2 <= 1 + INSIDE_RTOL, shape (m,).
+
+    Works in the eigenbasis so that degenerate shapes are handled: a point
+    off the affine hull (beyond round-off) is outside.
+    """
+    w, V = estimate.eig
+    Z = (P - estimate.center) @ V
+    pos = w > 0
+    g2 = np.sum(Z[:, pos] ** 2 / w[pos], axis=1)
+    scale = max(float(np.sqrt(w[-1])), float(np.max(np.abs(estimate.center))), 1.0)
+    off = np.linalg.norm(Z[:, ~pos], axis=1) > 1e-12 * scale
+    return ~off & (g2 <= 1.0 + INSIDE_RTOL)
+
+
+class SafeReachableSet:
+    """Uncertainty-aware safe-reachable set of an evader known to lie in ``estimate``.
+
+    Parameters
+    ----------
+    estimate : setmem.Ellipsoid
+        Estimate ``E(mu, Sigma)`` of dimension 2 or 3.  Degenerate shapes are
+        allowed; ``Sigma = 0`` gives the ordinary Voronoi cell of ``mu``.
+    pursuers : array_like, shape (N, d)
+        Pursuer positions, ``N >= 1``, finite, each strictly outside the
+        estimate, pairwise distinct.
+
+    Raises
+    ------
+    ValueError
+        Naming the problem: not an Ellipsoid, dimension not 2 or 3, wrong
+        array shape, NaN/inf entries, a pursuer inside or on the estimate
+        (with its index), or two coincident pursuers (with their indices).
+        Coincident pursuers are rejected rather than merged because the
+        area is not differentiable in either of them there (the flux, and
+        hence the policy, would be ill-defined).
+
+    Notes
+    -----
+    ``bounded`` is an exact certificate; when it is False, ``area`` is
+    ``inf`` and every flux raises :class:`UnboundedCellError`.
+
+    Examples
+    --------
+    >>> from setmem import Ellipsoid
+    >>> S = SafeReachableSet(Ellipsoid.ball([0.0, 0.0], 0.5),
+    ...                      [[2.0, 0.0], [-1.0, 2.0], [-1.0, -2.0]])
+    >>> S.bounded, S.flux().shape
+    (True, (3, 2))
+    """
+
+    def __init__(self, estimate, pursuers):
+        if not isinstance(estimate, Ellipsoid):
+            raise ValueError(f"estimate must be a setmem.Ellipsoid, got {type(estimate).__name__}")
+        d = estimate.dim
+        if d not in (2, 3):
+            raise ValueError(f"the estimate must be 2-D or 3-D, got dimension {d}")
+        P = np.asarray(pursuers, dtype=float)
+        if P.ndim != 2 or P.shape[1] != d:
+            raise ValueError(f"pursuers must be an (N, {d}) array to match the estimate, got shape {P.shape}")
+        if P.shape[0] < 1:
+            raise ValueError("at least one pursuer is required")
+        bad = ~np.all(np.isfinite(P), axis=1)
+        if np.any(bad):
+            raise ValueError(f"pursuer {int(np.argmax(bad))} has NaN or infinite coordinates")
+        inside = _inside_or_on(estimate, P)
+        if np.any(inside):
+            i = int(np.argmax(inside))
+            raise ValueError(f"pursuer {i} at {P[i].tolist()} is inside or on the estimate")
+        mu = estimate.center
+        size = float(np.max(np.abs(P - mu))) + float(np.sqrt(max(estimate.eig[0][-1], 0.0)))
+        if P.shape[0] > 1:
+            gap = np.linalg.norm(P[:, None, :] - P[None, :, :], axis=2)
+            gap[np.diag_indices_from(gap)] = np.inf
+            if gap.min() <= COINCIDENT_RTOL * size:
+                i, j = np.unravel_index(np.argmin(gap), gap.shape)
+                i, j = sorted((int(i), int(j)))
+                raise ValueError(f"pursuers {i} and {j} coincide")
+        P = np.array(P)
+        P.flags.writeable = False
+        self._estimate = estimate
+        self._pursuers = P
+        if d == 2:
+            from .cell2d import Cell2D
+
+            self._cell = Cell2D(mu, estimate.shape, P)
+        else:
+            from .cell3d import Cell3D  # imported lazily: the 3-D code is optional
+
+            self._cell = Cell3D(mu, estimate.shape, P)
+
+    # ------------------------------------------------------------------
+    @property
+    def estimate(self):
+        """The estimate ``E(mu, Sigma)`` (a :class:`setmem.Ellipsoid`)."""
+        return self._estimate
+
+    @property
+    def pursuers(self):
+        """Pursuer positions, read-only array of shape (N, d)."""
+        return self._pursuers
+
+    @property
+    def dim(self):
+        """Dimension ``d`` (2 or 3)."""
+        return self._estimate.dim
+
+    @property
+    def cell(self):
+        """The dimension-specific cell object (:class:`Cell2D` or :class:`Cell3D`)."""
+        return self._cell
+
+    @property
+    def bounded(self):
+        """True when every direction out of the estimate is bounded by some pursuer."""
+        return bool(self._cell.bounded)
+
+    @property
+    def area(self):
+        """Area (volume in 3-D) of the set; ``inf`` when unbounded."""
+        return float(self._cell.area) if self.bounded else float("inf")
+
+    @property
+    def owners_present(self):
+        """Sorted indices of the pursuers owning part of the boundary."""
+        return np.asarray(self._cell.owners_present)
+
+    def _require_bounded(self):
+        if not self.bounded:
+            raise UnboundedCellError(
+                "the safe-reachable set is unbounded: its area is infinite and the flux is undefined; "
+                "add pursuers so that they surround the estimate"
+            )
+
+    def flux(self, i=None, method="explicit"):
+        """Area flux ``dA/dp_i``.
+
+        Parameters
+        ----------
+        i : int, optional
+            One pursuer: returns its flux, shape (d,), as
+            :meth:`flux_pursuer`.  Default: all pursuers, shape (N, d).
+        method : {"explicit", "implicit"}
+            Paper eq. 6 (boundary Jacobian) or eq. 8 (implicit boundary).
+
+        Raises
+        ------
+        UnboundedCellError
+            If the set is unbounded.
+        """
+        if isinstance(i, str):  # flux("implicit") reads naturally
+            i, method = None, i
+        if i is not None:
+            return self.flux_pursuer(i, method=method)
+        self._require_bounded()
+        return np.asarray(self._cell.flux(method=method))
+
+    def flux_pursuer(self, i, method="explicit"):
+        """Flux of one pursuer, shape (d,): integrates only its own boundary piece."""
+        N = self._pursuers.shape[0]
+        if not (isinstance(i, (int, np.integer)) and -N <= i < N):
+            raise ValueError(f"pursuer index must be an integer in [0, {N}), got {i!r}")
+        self._require_bounded()
+        return np.asarray(self._cell.flux_pursuer(int(i) % N, method=method))
+
+    def flux_center(self, method="explicit"):
+        """Centre flux ``dA/dmu``, shape (d,); equals ``-sum_i dA/dp_i`` (Lemma 1)."""
+        self._require_bounded()
+        return np.asarray(self._cell.flux_center(method=method))
+
+    def boundary(self, n=200):
+        """Points on the boundary and the index of the pursuer owning each.
+
+        Returns
+        -------
+        points : ndarray, shape (n, d)
+        owner : ndarray of int, shape (n,)
+        """
+        self._require_bounded()
+        return self._cell.boundary(n)
+
+    def plot(self, ax=None, velocities=None):
+        """Draw the set (see :func:`pursuit.plotting.plot_cell`); returns the axes."""
+        from .plotting import plot_cell
+
+        return plot_cell(self, ax=ax, velocities=velocities)
+
+    def __repr__(self):
+        return (
+            f"SafeReachableSet(dim={self.dim}, pursuers={self._pursuers.shape[0]}, "
+            f"bounded={self.bounded})"
+        )

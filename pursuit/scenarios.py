@@ -1,0 +1,186 @@
+"""Seeded random pursuit scenarios (paper Section 5), in 2-D and 3-D.
+
+A scenario is the initial state of one episode: the true evader position
+``e0``, the pursuers' positions, and the pursuers' shared initial estimate
+``E(mu0, Sigma0)`` with ``e0`` inside it.  :func:`random_scenario` draws
+
+- ``e0 = 0`` (the problem is translation invariant);
+- pursuer directions spread around the evader: in 2-D, angles
+  ``2 pi k / N`` plus a uniform jitter of ``+- jitter * pi / N``; in 3-D, a
+  Fibonacci sphere of ``N`` points, randomly rotated, each direction jittered;
+  distances uniform in ``distance_range``;
+- the estimate's semi-axes uniform in ``axis_range``, a uniformly random
+  orientation, and the centre ``mu0 = e0 - L u`` with ``u`` uniform in the unit
+  ball (so ``e0`` is in the estimate, anywhere in it);
+
+and rejects draws that are not *feasible*: a pursuer inside the estimate or
+within ``capture_radius + margin`` of the evader, or an unbounded initial
+uncertainty-aware safe-reachable set (the evader would simply escape).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from setmem import Ellipsoid
+
+from .reachable import SafeReachableSet
+
+__all__ = ["Scenario", "ScenarioSpec", "random_scenario", "random_scenarios"]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Initial state of one episode.
+
+    Attributes
+    ----------
+    evader : ndarray, shape (d,)
+        True initial evader position ``e(0)``.
+    pursuers : ndarray, shape (N, d)
+    estimate : setmem.Ellipsoid
+        Shared initial estimate, containing ``evader``.
+    """
+
+    evader: np.ndarray
+    pursuers: np.ndarray
+    estimate: Ellipsoid
+
+    @property
+    def dim(self):
+        return self.evader.shape[0]
+
+    def to_dict(self):
+        """JSON-ready export."""
+        return {
+            "evader": self.evader.tolist(),
+            "pursuers": self.pursuers.tolist(),
+            "estimate": self.estimate.to_dict(),
+        }
+
+    @classmethod
+    def from_dict(cls, data):
+        return cls(
+            np.asarray(data["evader"], dtype=float),
+            np.asarray(data["pursuers"], dtype=float),
+            Ellipsoid.from_dict(data["estimate"]),
+        )
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """Distribution of :func:`random_scenario` (see the module docstring).
+
+    Attributes
+    ----------
+    dim : int
+        2 or 3.
+    n_pursuers : int
+        4 in the paper (2-D); 6 is a good 3-D default.
+    distance_range : (float, float)
+        Range of the initial pursuer-evader distances.
+    axis_range : (float, float)
+        Range of the initial estimate's semi-axes (the initial spread of the
+        uncertainty; huge estimates make capture slow at equal speeds).
+    jitter : float
+        Angular jitter, as a fraction of the even spacing.
+    capture_radius, margin : float
+        Pursuers start farther than ``capture_radius + margin`` from the evader.
+    """
+
+    dim: int = 2
+    n_pursuers: int = 4
+    distance_range: tuple = (15.0, 30.0)
+    axis_range: tuple = (1.0, 5.0)
+    jitter: float = 0.5
+    capture_radius: float = 5.0
+    margin: float = 1.0
+    max_tries: int = field(default=1000, repr=False)
+
+    def __post_init__(self):
+        if self.dim not in (2, 3):
+            raise ValueError(f"dim must be 2 or 3, got {self.dim}")
+        if self.n_pursuers < self.dim + 1:
+            raise ValueError(
+                f"at least {self.dim + 1} pursuers are needed to surround an evader in {self.dim}-D, "
+                f"got {self.n_pursuers}"
+            )
+        lo, hi = self.distance_range
+        if not 0 < lo <= hi:
+            raise ValueError(f"distance_range must satisfy 0 < lo <= hi, got {self.distance_range}")
+        lo, hi = self.axis_range
+        if not 0 < lo <= hi:
+            raise ValueError(f"axis_range must satisfy 0 < lo <= hi, got {self.axis_range}")
+
+
+def _rotation(d, rng):
+    Q, R = np.linalg.qr(rng.standard_normal((d, d)))
+    Q = Q * np.sign(np.diag(R))
+    if np.linalg.det(Q) < 0:
+        Q[:, 0] = -Q[:, 0]
+    return Q
+
+
+def _directions(spec, rng):
+    N = spec.n_pursuers
+    if spec.dim == 2:
+        base = 2.0 * np.pi * np.arange(N) / N + rng.uniform(0, 2 * np.pi)
+        ang = base + rng.uniform(-1.0, 1.0, N) * spec.jitter * np.pi / N
+        return np.column_stack([np.cos(ang), np.sin(ang)])
+    k = np.arange(N) + 0.5
+    phi = np.arccos(1.0 - 2.0 * k / N)
+    theta = np.pi * (1.0 + 5.0**0.5) * k
+    D = np.column_stack([np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)])
+    D = D @ _rotation(3, rng).T
+    spacing = np.sqrt(4.0 * np.pi / N)  # typical angular spacing (radians)
+    D = D + rng.normal(size=D.shape) * spec.jitter * spacing / 3.0
+    return D / np.linalg.norm(D, axis=1, keepdims=True)
+
+
+def _draw(spec, rng):
+    d = spec.dim
+    e0 = np.zeros(d)
+    P = _directions(spec, rng) * rng.uniform(*spec.distance_range, size=(spec.n_pursuers, 1))
+    R = _rotation(d, rng)
+    axes = rng.uniform(*spec.axis_range, size=d)
+    L = R * axes
+    g = rng.standard_normal(d)
+    u = g / np.linalg.norm(g) * rng.random() ** (1.0 / d)
+    estimate = Ellipsoid(e0 - L @ u, L @ L.T)
+    return Scenario(e0, P, estimate)
+
+
+def feasible(scenario, capture_radius=5.0, margin=0.0):
+    """True when no pursuer is inside the estimate or near the evader and the cell is bounded."""
+    E, P = scenario.estimate, scenario.pursuers
+    if np.any(E.contains(P, tol=0.0)):
+        return False
+    if np.min(np.linalg.norm(P - scenario.evader, axis=1)) <= capture_radius + margin:
+        return False
+    return SafeReachableSet(E, P).bounded
+
+
+def random_scenario(rng, spec=None):
+    """One feasible scenario drawn from ``spec`` (a :class:`ScenarioSpec`).
+
+    Raises
+    ------
+    RuntimeError
+        If no feasible draw is found in ``spec.max_tries`` attempts (the
+        distributions are incompatible, e.g. estimates larger than the
+        pursuers' distances).
+    """
+    spec = ScenarioSpec() if spec is None else spec
+    rng = np.random.default_rng(rng)
+    for _ in range(spec.max_tries):
+        sc = _draw(spec, rng)
+        if feasible(sc, spec.capture_radius, spec.margin):
+            return sc
+    raise RuntimeError(f"no feasible scenario in {spec.max_tries} draws from {spec}")
+
+
+def random_scenarios(n, seed, spec=None):
+    """``n`` feasible scenarios; scenario ``k`` depends only on ``(seed, k)``."""
+    return [random_scenario(np.random.default_rng([int(seed), k]), spec) for k in range(int(n))]

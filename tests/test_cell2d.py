@@ -1,0 +1,361 @@
+"""Tests of the 2-D uncertainty-aware safe-reachable set (pursuit.cell2d via the facade).
+
+Every quantity is checked against a computation that does not share the
+method: grid counts of the defining inequality, finite differences of the
+area, exact Voronoi polygons from scipy's half-space intersection.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+from pursuit import SafeReachableSet, UnboundedCellError
+from pursuit.cell2d import Cell2D
+from setmem import Ellipsoid
+
+#: Area against a grid count of {q | dist(q, E) <= min_i |q - p_i|}.
+GRID_AREA_RTOL = 1e-3
+#: Flux against central finite differences of the area, relative to max |flux|.
+FD_FLUX_RTOL = 5e-3
+#: Explicit vs implicit flux, Green vs ray-strip area (same nodes, different formulas).
+FORMULA_RTOL = 1e-8
+#: Lemma 1 (flux_center == -sum flux), relative to max |flux|.
+LEMMA_RTOL = 1e-8
+#: Sigma = 0 against the exact Voronoi polygon.
+VORONOI_RTOL = 1e-9
+#: boundary(n) points: dist(q, E) == |q - p_owner| <= |q - p_j|, relative to the size.
+BOUNDARY_RTOL = 1e-8
+#: Finite-difference step, relative to the configuration's size.
+FD_STEP = 1e-5
+
+
+def random_shape(rng, lo=0.1, hi=1.5):
+    """Random SPD 2x2 with eigenvalues in [lo, hi]."""
+    th = rng.uniform(0, np.pi)
+    R = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    return R @ np.diag(rng.uniform(lo, hi, 2)) @ R.T
+
+
+def random_bounded_config(rng, n_pursuers=4, shape=None):
+    """Pursuers on a jittered ring around a random ellipse; retried until bounded."""
+    while True:
+        mu = rng.uniform(-1, 1, 2)
+        Sig = random_shape(rng) if shape is None else shape
+        E = Ellipsoid(mu, Sig)
+        ang = np.sort(rng.uniform(0, 2 * np.pi)
+                      + 2 * np.pi * np.arange(n_pursuers) / n_pursuers
+                      + rng.uniform(-0.4, 0.4, n_pursuers))
+        rad = rng.uniform(2.0, 4.0, n_pursuers)
+        P = mu + rad[:, None] * np.column_stack([np.cos(ang), np.sin(ang)])
+        if np.all(E.distance(P) > 0.3):
+            S = SafeReachableSet(E, P)
+            if S.bounded:
+                return E, P, S
+
+
+def grid_area(E, P, box, h):
+    """Midpoint-rule count of the cell on a grid of spacing h over box = (x0, x1, y0, y1)."""
+    xs = np.arange(box[0] + h / 2, box[1], h)
+    ys = np.arange(box[2] + h / 2, box[3], h)
+    X, Y = np.meshgrid(xs, ys)
+    Q = np.column_stack([X.ravel(), Y.ravel()])
+    dP = np.sqrt(np.min(((Q[:, None, :] - P[None, :, :]) ** 2).sum(-1), axis=1))
+    return np.count_nonzero(E.distance(Q) <= dP) * h * h
+
+
+def fd_area_gradient(E, P, i):
+    h = FD_STEP * (1 + np.abs(P).max())
+    g = np.zeros(2)
+    for k in range(2):
+        Pp, Pm = P.copy(), P.copy()
+        Pp[i, k] += h
+        Pm[i, k] -= h
+        g[k] = (SafeReachableSet(E, Pp).area - SafeReachableSet(E, Pm).area) / (2 * h)
+    return g
+
+
+def fd_center_gradient(E, P):
+    h = FD_STEP * (1 + np.abs(P).max())
+    g = np.zeros(2)
+    for k in range(2):
+        e = np.zeros(2)
+        e[k] = h
+        g[k] = (SafeReachableSet(E.translate(e), P).area - SafeReachableSet(E.translate(-e), P).area) / (2 * h)
+    return g
+
+
+def voronoi_cell(mu, P):
+    """Exact Voronoi cell of mu against P: area, and per pursuer (edge length, edge midpoint)."""
+    A = P - mu
+    b = 0.5 * (np.sum(P**2, axis=1) - mu @ mu)
+    hs = HalfspaceIntersection(np.column_stack([A, -b]), mu)
+    V = hs.intersections
+    area = ConvexHull(V).volume
+    edges = []
+    for i in range(len(P)):
+        on = np.abs(V @ A[i] - b[i]) <= 1e-9 * np.linalg.norm(A[i]) * (1 + np.abs(V).max())
+        pts = V[on]
+        if len(pts) >= 2:
+            j = np.argmax(np.linalg.norm(pts - pts[0], axis=1))
+            edges.append((np.linalg.norm(pts[j] - pts[0]), 0.5 * (pts[j] + pts[0])))
+        else:
+            edges.append((0.0, mu))
+    return area, edges
+
+
+# ---------------------------------------------------------------------------
+# area
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_area_matches_grid_count(seed):
+    rng = np.random.default_rng(seed)
+    E, P, S = random_bounded_config(rng, n_pursuers=4 + seed)
+    pts, _ = S.boundary(400)
+    lo, hi = pts.min(0) - 0.05, pts.max(0) + 0.05
+    h = math.sqrt((hi - lo).prod() / 6e5)
+    ref = grid_area(E, P, (lo[0], hi[0], lo[1], hi[1]), h)
+    assert abs(S.area - ref) <= GRID_AREA_RTOL * ref
+
+
+def test_area_rank_one_shape_matches_grid_count():
+    # a segment estimate: caps and flat sides are parametrised separately
+    rng = np.random.default_rng(10)
+    v = np.array([np.cos(0.7), np.sin(0.7)])
+    E, P, S = random_bounded_config(rng, n_pursuers=5, shape=1.2 * np.outer(v, v))
+    pts, _ = S.boundary(400)
+    lo, hi = pts.min(0) - 0.05, pts.max(0) + 0.05
+    h = math.sqrt((hi - lo).prod() / 6e5)
+    ref = grid_area(E, P, (lo[0], hi[0], lo[1], hi[1]), h)
+    assert abs(S.area - ref) <= GRID_AREA_RTOL * ref
+    assert abs(S.cell.area_by_rays - S.area) <= FORMULA_RTOL * S.area
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_green_and_ray_strip_areas_agree(seed):
+    rng = np.random.default_rng(100 + seed)
+    _, _, S = random_bounded_config(rng, n_pursuers=3 + seed)
+    assert abs(S.cell.area_by_rays - S.area) <= FORMULA_RTOL * S.area
+    assert S.area > S.estimate.volume
+
+
+def test_thin_ellipse_quadrature_converged():
+    # aspect ratio 100: the psi substitution keeps the default resolution accurate
+    th = 0.4
+    R = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    Sig = R @ np.diag([4.0, 4.0 / 1e4]) @ R.T
+    ang = np.arange(6) * np.pi / 3 + 0.2
+    P = 4.0 * np.column_stack([np.cos(ang), np.sin(ang)])
+    S = SafeReachableSet(Ellipsoid([0.0, 0.0], Sig), P)
+    assert S.bounded
+    fine = Cell2D(np.zeros(2), Sig, P, gauss_nodes=24, subintervals=400)
+    assert abs(S.area - fine.area) <= 1e-6 * fine.area
+    assert np.abs(S.flux() - fine.flux()).max() <= 1e-5 * np.abs(fine.flux()).max()
+
+
+# ---------------------------------------------------------------------------
+# flux
+
+
+@pytest.mark.parametrize("seed", [3, 4, 5])
+def test_flux_matches_finite_differences(seed):
+    rng = np.random.default_rng(seed)
+    E, P, S = random_bounded_config(rng, n_pursuers=3 + seed % 3)
+    Fe, Fi = S.flux(method="explicit"), S.flux(method="implicit")
+    scale = np.abs(Fe).max()
+    assert np.abs(Fe - Fi).max() <= FORMULA_RTOL * scale
+    for i in range(len(P)):
+        assert np.abs(Fe[i] - fd_area_gradient(E, P, i)).max() <= FD_FLUX_RTOL * scale
+
+
+def test_rank_one_flux_matches_finite_differences():
+    rng = np.random.default_rng(11)
+    v = np.array([np.cos(2.0), np.sin(2.0)])
+    E, P, S = random_bounded_config(rng, n_pursuers=4, shape=0.8 * np.outer(v, v))
+    F = S.flux()
+    scale = np.abs(F).max()
+    assert np.abs(F - S.flux("implicit")).max() <= FORMULA_RTOL * scale
+    for i in range(len(P)):
+        assert np.abs(F[i] - fd_area_gradient(E, P, i)).max() <= FD_FLUX_RTOL * scale
+
+
+@pytest.mark.parametrize("seed", [6, 7])
+def test_lemma1_center_flux(seed):
+    rng = np.random.default_rng(seed)
+    E, P, S = random_bounded_config(rng, n_pursuers=5)
+    F = S.flux()
+    scale = np.abs(F).max()
+    for method in ("explicit", "implicit"):
+        assert np.abs(S.flux_center(method=method) + F.sum(axis=0)).max() <= LEMMA_RTOL * scale
+    assert np.abs(S.flux_center() - fd_center_gradient(E, P)).max() <= FD_FLUX_RTOL * scale
+
+
+def test_flux_pursuer_is_local():
+    # hexagon of pursuers: dropping the pursuer opposite to 0 leaves pursuer 0's
+    # piece, its neighbours 1 and 5, and hence its flux unchanged
+    E = Ellipsoid([0.1, -0.2], [[0.6, 0.2], [0.2, 0.3]])
+    ang = np.arange(6) * np.pi / 3
+    P = 3.0 * np.column_stack([np.cos(ang), np.sin(ang)])
+    S = SafeReachableSet(E, P)
+    F = S.flux()
+    for i in range(6):
+        np.testing.assert_allclose(S.flux(i), F[i], rtol=0, atol=1e-13 * np.abs(F).max())
+        np.testing.assert_allclose(S.flux_pursuer(i, method="implicit"), S.flux("implicit")[i],
+                                   rtol=0, atol=1e-13 * np.abs(F).max())
+    S5 = SafeReachableSet(E, np.delete(P, 3, axis=0))
+    assert S5.bounded
+    np.testing.assert_allclose(S5.flux(0), F[0], rtol=1e-10)
+    assert S5.area > S.area
+
+
+def test_non_owner_has_zero_flux():
+    # a pursuer hidden behind another owns nothing and gets zero flux
+    E = Ellipsoid.ball([0.0, 0.0], 0.5)
+    P = np.array([[2.0, 0.0], [-1.0, 2.0], [-1.0, -2.0], [6.0, 0.1]])
+    S = SafeReachableSet(E, P)
+    assert list(S.owners_present) == [0, 1, 2]
+    assert np.all(S.flux()[3] == 0.0)
+    np.testing.assert_allclose(S.area, SafeReachableSet(E, P[:3]).area, rtol=1e-12)
+
+
+# ---------------------------------------------------------------------------
+# the point limit Sigma -> 0 (Example 1)
+
+
+@pytest.mark.parametrize("seed", [8, 9])
+def test_sigma_zero_is_voronoi_cell_and_move_to_centroid(seed):
+    rng = np.random.default_rng(seed)
+    E, P, _ = random_bounded_config(rng, n_pursuers=5)
+    mu = E.center
+    area, edges = voronoi_cell(mu, P)
+    S0 = SafeReachableSet(Ellipsoid.point(mu), P)
+    assert abs(S0.area - area) <= VORONOI_RTOL * area
+    expect = np.array([l * (p - c) / np.linalg.norm(p - mu) for p, (l, c) in zip(P, edges)])
+    scale = np.abs(expect).max()
+    assert np.abs(S0.flux() - expect).max() <= VORONOI_RTOL * scale
+    assert np.abs(S0.flux("implicit") - expect).max() <= VORONOI_RTOL * scale
+    # Sigma = eps^2 Sigma_1 -> 0: the error decreases linearly with eps
+    errs = []
+    for eps in (1e-2, 1e-3):
+        S = SafeReachableSet(Ellipsoid(mu, eps**2 * random_shape(rng)), P)
+        errs.append((abs(S.area - area) / area, np.abs(S.flux() - expect).max() / scale))
+    for k in range(2):
+        assert errs[1][k] < 0.2 * errs[0][k]
+        assert errs[0][k] < 0.1
+
+
+# ---------------------------------------------------------------------------
+# boundedness
+
+
+@pytest.mark.parametrize(
+    "P",
+    [
+        [[3.0, 0.0]],
+        [[3.0, 0.0], [-3.0, 0.0]],
+        [[3.0, 1.0], [3.0, -1.0], [4.0, 0.0]],  # all on one side
+        [[3.0, 3.0], [-3.0, 3.0], [0.0, 4.0]],
+    ],
+)
+def test_unbounded_reported(P):
+    S = SafeReachableSet(Ellipsoid([0.0, 0.0], [[1.0, 0.2], [0.2, 0.5]]), P)
+    assert S.bounded is False
+    assert S.area == math.inf
+    with pytest.raises(UnboundedCellError):
+        S.flux()
+    with pytest.raises(UnboundedCellError):
+        S.flux_center()
+    with pytest.raises(UnboundedCellError):
+        S.boundary(10)
+    assert isinstance(UnboundedCellError("x"), ValueError)
+
+
+@pytest.mark.parametrize("gap, bounded", [(1e-7, False), (-1e-7, True), (0.0, False)])
+def test_boundedness_is_exact_not_sampled(gap, bounded):
+    # Sigma = 0: pursuer i bounds the open half-circle of normals around it.
+    # Pursuers at angles 0, pi/2, 3pi/2 + gap leave an uncovered arc of width gap.
+    ang = np.array([0.0, np.pi / 2, 3 * np.pi / 2 + gap])
+    P = 2.0 * np.column_stack([np.cos(ang), np.sin(ang)])
+    S = SafeReachableSet(Ellipsoid.point([0.0, 0.0]), P)
+    assert S.bounded is bounded
+
+
+def test_boundedness_matches_ellipse_tangents():
+    # E = disc of radius 1; a pursuer bounds normals within arccos(1/|p|) of its
+    # direction (beyond that the ray escapes it).  Three pursuers at distance R,
+    # 120 degrees apart, cover the circle iff arccos(1/R) > pi/3, i.e. R > 2.
+    for R, bounded in ((2.01, True), (1.99, False)):
+        ang = np.arange(3) * 2 * np.pi / 3
+        P = R * np.column_stack([np.cos(ang), np.sin(ang)])
+        assert SafeReachableSet(Ellipsoid.ball([0.0, 0.0], 1.0), P).bounded is bounded
+
+
+# ---------------------------------------------------------------------------
+# boundary points
+
+
+@pytest.mark.parametrize("seed", [12, 13])
+def test_boundary_points_are_on_the_boundary(seed):
+    rng = np.random.default_rng(seed)
+    E, P, S = random_bounded_config(rng, n_pursuers=5)
+    Q, owner = S.boundary(300)
+    assert Q.shape == (300, 2) and owner.shape == (300,)
+    dE = E.distance(Q)
+    dP = np.linalg.norm(Q[:, None, :] - P[None, :, :], axis=2)
+    tol = BOUNDARY_RTOL * (1 + np.abs(P).max())
+    np.testing.assert_allclose(dE, dP[np.arange(300), owner], rtol=0, atol=tol)
+    assert np.all(dP[np.arange(300), owner] <= dP.min(axis=1) + tol)
+    assert set(np.unique(owner)) <= set(S.owners_present.tolist())
+
+
+# ---------------------------------------------------------------------------
+# input validation
+
+
+def test_bad_inputs_raise_clear_errors():
+    E = Ellipsoid([0.0, 0.0], [[1.0, 0.0], [0.0, 0.5]])
+    good = [[3.0, 0.0], [-2.0, 2.0], [-2.0, -2.0]]
+    with pytest.raises(ValueError, match="NaN"):
+        SafeReachableSet(E, [[3.0, 0.0], [np.nan, 1.0], [-2.0, -2.0]])
+    with pytest.raises(ValueError, match=r"\(N, 2\)"):
+        SafeReachableSet(E, [[3.0, 0.0, 1.0]])
+    with pytest.raises(ValueError, match=r"\(N, 2\)"):
+        SafeReachableSet(E, [3.0, 0.0])
+    with pytest.raises(ValueError, match="at least one"):
+        SafeReachableSet(E, np.zeros((0, 2)))
+    with pytest.raises(ValueError, match="pursuer 1 .*inside"):
+        SafeReachableSet(E, [[3.0, 0.0], [0.5, 0.1], [-2.0, -2.0]])
+    with pytest.raises(ValueError, match="pursuer 2 .*on the estimate"):
+        SafeReachableSet(E, [[3.0, 0.0], [-2.0, 2.0], [1.0, 0.0]])  # on the boundary
+    with pytest.raises(ValueError, match="pursuers 0 and 2 coincide"):
+        SafeReachableSet(E, [[3.0, 0.0], [-2.0, 2.0], [3.0, 0.0]])
+    with pytest.raises(ValueError, match="setmem.Ellipsoid"):
+        SafeReachableSet(([0.0, 0.0], np.eye(2)), good)
+    with pytest.raises(ValueError, match="2-D or 3-D"):
+        SafeReachableSet(Ellipsoid(np.zeros(4), np.eye(4)), np.ones((3, 4)) * 5)
+    with pytest.raises(ValueError, match="pursuer 0 .*inside"):
+        SafeReachableSet(Ellipsoid.point([1.0, 1.0]), [[1.0, 1.0], [3.0, 3.0]])
+    S = SafeReachableSet(E, good)
+    with pytest.raises(ValueError, match="explicit"):
+        S.flux(method="adjoint")
+    with pytest.raises(ValueError, match="index"):
+        S.flux(7)
+    # a degenerate (rank-1) estimate: a pursuer on the segment is rejected,
+    # one just off it is accepted
+    seg = Ellipsoid([0.0, 0.0], [[1.0, 0.0], [0.0, 0.0]])
+    with pytest.raises(ValueError, match="pursuer 0"):
+        SafeReachableSet(seg, [[0.5, 0.0], [3.0, 3.0]])
+    SafeReachableSet(seg, [[0.5, 1e-3], [3.0, 3.0]])
+
+
+def test_inputs_are_read_only_and_kept():
+    E = Ellipsoid([0.0, 0.0], [[1.0, 0.0], [0.0, 0.5]])
+    P = np.array([[3.0, 0.0], [-2.0, 2.0], [-2.0, -2.0]])
+    S = SafeReachableSet(E, P)
+    P[0, 0] = 100.0  # the set keeps its own copy
+    assert S.pursuers[0, 0] == 3.0
+    assert S.estimate is E
+    with pytest.raises(ValueError):
+        S.pursuers[0, 0] = 1.0

@@ -1,0 +1,338 @@
+"""Tests of the 3-D uncertainty-aware safe-reachable cell (pursuit.cell3d).
+
+Every check compares against a computation that does not share the cell's
+method: Monte Carlo counts of the defining inequality for the volume, central
+finite differences of the volume for the flux, scipy's exact Voronoi
+polyhedron (HalfspaceIntersection + ConvexHull) for the point limit, and a
+dense-sphere brute force for the boundedness certificate.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+from pursuit.cell3d import Cell3D, UnboundedCellError, containment_margin, icosphere
+from setmem import Ellipsoid
+
+#: Monte Carlo volume agreement (MC standard error is ~0.3 % with MC_POINTS).
+MC_RTOL = 0.01
+MC_POINTS = 400_000
+#: Flux vs central finite differences, and explicit vs implicit, relative to
+#: the largest pursuer flux of the configuration.
+FLUX_RTOL = 0.02
+#: Relative step of the central finite differences (times the cell's size).
+FD_STEP = 1e-4
+#: Sigma = 0 is meshed exactly (planar pieces, linear crease roots).
+VORONOI_EXACT_RTOL = 1e-8
+#: Points returned by boundary()/mesh(): dist(q, E) = |q - p_owner| to this relative accuracy.
+ON_BOUNDARY_RTOL = 1e-7
+#: Mirror symmetry of the flux (ties on exact creases are broken by round-off).
+SYMMETRY_RTOL = 1e-6
+#: Dense-sphere brute force of min_n max_i (p_i - mu)^T n - sqrt(n^T Sigma n).
+BRUTE_POINTS = 60_000
+
+
+# ----------------------------------------------------------------------
+# configurations
+def _random_spd(rng, scale, axes=None):
+    Q, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+    ax = rng.uniform(0.4, 1.0, 3) if axes is None else np.asarray(axes, float)
+    return scale**2 * (Q * ax**2) @ Q.T
+
+
+def _surrounding_pursuers(rng, mu, n, radius, jitter=0.3):
+    """``n >= 6`` pursuers: a jittered octahedron plus random extra directions."""
+    dirs = np.vstack([np.eye(3), -np.eye(3), rng.standard_normal((n - 6, 3))])
+    dirs = dirs + jitter * rng.standard_normal(dirs.shape)
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    return mu + dirs * radius * rng.uniform(1.0 - jitter / 1.5, 1.0 + jitter, (n, 1))
+
+
+def _config(seed, n=6, kind="generic", jitter=0.3):
+    """A random, clearly bounded configuration (redrawn until the margin is > 0.2)."""
+    rng = np.random.default_rng(seed)
+    axes = {"generic": None, "disc": [0.0, 0.7, 1.0], "segment": [0.0, 0.0, 1.0]}[kind]
+    while True:
+        mu = rng.uniform(-1.0, 1.0, 3)
+        S = _random_spd(rng, 0.8, axes=axes)
+        P = _surrounding_pursuers(rng, mu, n, 3.0, jitter)
+        if containment_margin(mu, S, P) > 0.2:
+            return mu, S, P
+
+
+def _in_cell(E, P, X):
+    """The defining inequality dist(x, E) <= min_i |x - p_i|, rows of X."""
+    d = E.distance(X)
+    dp = np.min(np.linalg.norm(X[:, None, :] - P[None, :, :], axis=2), axis=1)
+    return d <= dp
+
+
+def _fibonacci(n):
+    k = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * k / n
+    phi = np.pi * (1.0 + 5.0**0.5) * k
+    s = np.sqrt(1.0 - z * z)
+    return np.column_stack([s * np.cos(phi), s * np.sin(phi), z])
+
+
+def _voronoi(mu, P):
+    """Exact Voronoi cell of mu among the pursuers: volume and faces (area, centroid)."""
+    D = P - mu
+    # (p_i - mu)^T x <= (|p_i|^2 - |mu|^2)/2  as  [A, b] rows with A x + b <= 0
+    hs = np.column_stack([D, -(np.sum(P**2, axis=1) - mu @ mu) / 2.0])
+    X = HalfspaceIntersection(hs, mu).intersections
+    volume = ConvexHull(X).volume
+    scale = np.max(np.abs(X - mu))
+    faces = []
+    for i in range(len(P)):
+        res = (X @ hs[i, :3] + hs[i, 3]) / np.linalg.norm(hs[i, :3])
+        F = X[np.abs(res) <= 1e-9 * scale]
+        if len(F) < 3:
+            faces.append((0.0, np.zeros(3)))
+            continue
+        # order the face polygon by angle around its mean and fan-triangulate
+        nrm = D[i] / np.linalg.norm(D[i])
+        e1 = np.cross(nrm, [1.0, 0, 0] if abs(nrm[0]) < 0.9 else [0, 1.0, 0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(nrm, e1)
+        m = F.mean(axis=0)
+        F = F[np.argsort(np.arctan2((F - m) @ e2, (F - m) @ e1))]
+        tri_a = 0.5 * np.abs(np.cross(F[1:-1] - F[0], F[2:] - F[0]) @ nrm)
+        tri_c = (F[0] + F[1:-1] + F[2:]) / 3.0
+        A = tri_a.sum()
+        faces.append((A, tri_a @ tri_c / A))
+    return volume, faces
+
+
+def _voronoi_flux(mu, P, faces):
+    return np.array([A * (p - c) / np.linalg.norm(p - mu) if A > 0 else np.zeros(3)
+                     for p, (A, c) in zip(P, faces)])
+
+
+# ----------------------------------------------------------------------
+def test_icosphere_is_a_closed_oriented_unit_mesh():
+    v, t, edges, tri_edges = icosphere(3)
+    assert v.shape == (642, 3) and t.shape == (1280, 3)
+    np.testing.assert_allclose(np.linalg.norm(v, axis=1), 1.0, atol=1e-15)
+    normal = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
+    assert np.all(np.sum(normal * v[t[:, 0]], axis=1) > 0)  # counter-clockwise from outside
+    assert len(edges) == 3 * len(t) // 2                      # every edge shared twice
+    np.testing.assert_array_equal(icosphere(3)[0], v)        # cached
+
+
+@pytest.mark.parametrize("seed,n,kind", [(1, 6, "generic"), (2, 9, "generic"), (3, 7, "disc")])
+def test_volume_matches_monte_carlo(seed, n, kind):
+    # a moderate jitter keeps the cell compact, so that the box is well filled
+    # and the Monte Carlo error (~sqrt((1-f)/(f MC_POINTS)), f the filled
+    # fraction) stays well below MC_RTOL
+    mu, S, P = _config(seed, n, kind, jitter=0.15)
+    cell = Cell3D(mu, S, P)
+    assert cell.bounded and np.isfinite(cell.area)
+    V, _, _ = cell.mesh()
+    lo, hi = V.min(axis=0), V.max(axis=0)
+    pad = 0.05 * (hi - lo)
+    lo, hi = lo - pad, hi + pad
+    rng = np.random.default_rng(100 + seed)
+    X = rng.uniform(lo, hi, (MC_POINTS, 3))
+    inside = _in_cell(Ellipsoid(mu, S), P, X)
+    # the box must contain the whole cell: nothing inside in its outer shell
+    rel = (X - lo) / (hi - lo)
+    shell = np.any((rel < 0.02) | (rel > 0.98), axis=1)
+    assert not np.any(inside & shell)
+    f = inside.mean()
+    assert np.sqrt((1 - f) / (f * MC_POINTS)) < MC_RTOL / 3
+    mc = f * np.prod(hi - lo)
+    assert cell.area == pytest.approx(mc, rel=MC_RTOL)
+
+
+def test_volume_converges_with_level():
+    mu, S, P = _config(4)
+    vols = [Cell3D(mu, S, P, level=k).area for k in (3, 4, 5)]
+    # errors shrink, and level 4 is within 1e-3 of level 5
+    assert abs(vols[1] - vols[2]) < abs(vols[0] - vols[2])
+    assert vols[1] == pytest.approx(vols[2], rel=1e-3)
+
+
+def test_symmetric_configuration_has_symmetric_flux():
+    """Pursuers on the +-axes of an axis-aligned ellipsoid: mirror-symmetric flux."""
+    mu = np.zeros(3)
+    S = np.diag([0.3, 0.2, 0.1]) ** 2
+    P = 2.0 * np.vstack([np.eye(3), -np.eye(3)])
+    cell = Cell3D(mu, S, P)
+    # symmetric configuration: the flux of opposite pursuers is opposite, Lemma 1 gives 0
+    F = cell.flux()
+    np.testing.assert_allclose(F[:3], -F[3:], atol=SYMMETRY_RTOL * np.abs(F).max())
+    np.testing.assert_allclose(cell.flux_center(), 0.0, atol=SYMMETRY_RTOL * np.abs(F).max())
+
+
+def _fd_volume(make, x0, h):
+    g = np.zeros(3)
+    for k in range(3):
+        e = np.zeros(3)
+        e[k] = h
+        g[k] = (make(x0 + e) - make(x0 - e)) / (2 * h)
+    return g
+
+
+@pytest.mark.parametrize("seed,kind", [(5, "generic"), (6, "disc")])
+def test_flux_matches_finite_differences(seed, kind):
+    mu, S, P = _config(seed, 6, kind)
+    cell = Cell3D(mu, S, P)
+    Fe, Fi = cell.flux("explicit"), cell.flux("implicit")
+    scale = np.abs(Fe).max()
+    h = FD_STEP * np.max(np.linalg.norm(P - mu, axis=1))
+    for i in range(len(P)):
+        def vol(p, i=i):
+            Q = P.copy()
+            Q[i] = p
+            return Cell3D(mu, S, Q).area
+        fd = _fd_volume(vol, P[i], h)
+        assert np.linalg.norm(Fe[i] - fd) <= FLUX_RTOL * scale
+        assert np.linalg.norm(Fi[i] - fd) <= FLUX_RTOL * scale
+        # flux_pursuer integrates pursuer i's own piece only, the same numbers
+        np.testing.assert_allclose(cell.flux_pursuer(i, "explicit"), Fe[i], atol=1e-12 * scale)
+        np.testing.assert_allclose(cell.flux_pursuer(i, "implicit"), Fi[i], atol=1e-12 * scale)
+    assert np.linalg.norm(Fe - Fi) <= FLUX_RTOL * scale
+
+
+@pytest.mark.parametrize("seed,kind", [(7, "generic"), (8, "segment")])
+def test_center_flux_lemma1_and_finite_differences(seed, kind):
+    mu, S, P = _config(seed, 6, kind)
+    cell = Cell3D(mu, S, P)
+    scale = np.abs(cell.flux()).max()
+    h = FD_STEP * np.max(np.linalg.norm(P - mu, axis=1))
+    fd = _fd_volume(lambda m: Cell3D(m, S, P).area, mu, h)
+    for method in ("explicit", "implicit"):
+        Fc = cell.flux_center(method)
+        lemma = -cell.flux(method).sum(axis=0)
+        assert np.linalg.norm(Fc - lemma) <= FLUX_RTOL * scale
+        assert np.linalg.norm(Fc - fd) <= FLUX_RTOL * scale
+
+
+def test_point_estimate_is_the_exact_voronoi_cell():
+    mu, _, P = _config(9, 8)
+    vol, faces = _voronoi(mu, P)
+    cell = Cell3D(mu, np.zeros((3, 3)), P)
+    assert cell.area == pytest.approx(vol, rel=VORONOI_EXACT_RTOL)
+    exact = _voronoi_flux(mu, P, faces)
+    scale = np.abs(exact).max()
+    for method in ("explicit", "implicit"):
+        np.testing.assert_allclose(cell.flux(method), exact, atol=VORONOI_EXACT_RTOL * scale * 10)
+    np.testing.assert_allclose(cell.flux_center(), -exact.sum(axis=0), atol=1e-6 * scale)
+    owning = {i for i, (A, _) in enumerate(faces) if A > 0}
+    assert set(cell.owners_present.tolist()) == owning
+
+
+def test_small_uncertainty_converges_to_voronoi():
+    mu, _, P = _config(10, 7)
+    vol, faces = _voronoi(mu, P)
+    exact = _voronoi_flux(mu, P, faces)
+    shape = _random_spd(np.random.default_rng(11), 1.0)
+    errs = []
+    for eps in (1e-1, 1e-2, 1e-3):
+        cell = Cell3D(mu, eps**2 * shape, P)
+        errs.append((abs(cell.area - vol) / vol, np.abs(cell.flux() - exact).max() / np.abs(exact).max()))
+    errs = np.array(errs)
+    # first order in the ellipsoid's size, and below 1 % at eps = 1e-3
+    assert np.all(np.diff(errs[:, 0]) < 0) and np.all(np.diff(errs[:, 1]) < 0)
+    assert errs[-1, 0] < 1e-2 and errs[-1, 1] < 1e-2
+
+
+@pytest.mark.parametrize("case", ["half_space", "three", "coplanar"])
+def test_unbounded_configurations(case):
+    rng = np.random.default_rng(12)
+    mu, S = np.zeros(3), _random_spd(rng, 0.5)
+    if case == "half_space":  # all pursuers have z > mu_z
+        P = rng.uniform(-3, 3, (8, 3))
+        P[:, 2] = rng.uniform(1.0, 3.0, 8)
+    elif case == "three":
+        P = 2.0 * np.array([[1.0, 0, 0], [-0.5, 0.8, 0.3], [-0.5, -0.8, -0.3]])
+    else:  # surrounding the ellipsoid, but in one plane
+        t = np.linspace(0, 2 * np.pi, 7)[:-1]
+        P = 3.0 * np.column_stack([np.cos(t), np.sin(t), np.zeros(6)])
+    cell = Cell3D(mu, S, P)
+    assert cell.bounded is False and cell.area == float("inf")
+    for call in (cell.flux, cell.flux_center, cell.mesh, lambda: cell.boundary(10),
+                 lambda: cell.flux_pursuer(0)):
+        with pytest.raises(UnboundedCellError, match="unbounded"):
+            call()
+    with pytest.raises(ValueError):  # the error is a ValueError for callers
+        cell.flux()
+
+
+def _brute_min(mu, S, P, n):
+    """min over dense unit n of max_i (p_i - mu)^T n - sqrt(n^T Sigma n)."""
+    N = _fibonacci(n)
+    g = np.max(N @ (P - mu).T, axis=1) - np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", N, S, N), 0))
+    return g.min()
+
+
+def test_boundedness_certificate_matches_brute_force():
+    rng = np.random.default_rng(13)
+    spacing = np.sqrt(4 * np.pi / BRUTE_POINTS)  # Fibonacci sample spacing (radians)
+    checked = {"bounded": 0, "unbounded": 0}
+    for trial in range(40):
+        mu = rng.uniform(-1, 1, 3)
+        kind = trial % 4
+        S = [_random_spd(rng, 0.6), np.zeros((3, 3)),
+             _random_spd(rng, 0.6, axes=[0, 0.5, 1]), _random_spd(rng, 0.6, axes=[0, 0, 1])][kind]
+        P = mu + rng.uniform(-3, 3, (int(rng.integers(4, 9)), 3))
+        P = P[Ellipsoid(mu, S).gauge(P) > 1.01]  # pursuers outside E
+        if len(P) < 4:
+            continue
+        # near-critical: slide the ellipsoid towards the hull boundary; the margin
+        # is concave in mu (b_k - a_k^T mu - sqrt(a_k^T S a_k)), so bisect
+        v = rng.standard_normal(3)
+        m0 = containment_margin(mu, S, P)
+        if m0 > 0 and trial % 2 == 0:
+            lo, hi = 0.0, 10.0
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if containment_margin(mu + mid * v, S, P) > 0 else (lo, mid)
+            mu = mu + (lo + rng.choice([-1.0, 1.0]) * 0.005) * v
+        lip = np.max(np.linalg.norm(P - mu, axis=1)) + np.sqrt(np.linalg.eigvalsh(S)[-1])
+        band = lip * spacing  # the sampled min exceeds the true min by at most this
+        m = containment_margin(mu, S, P)
+        brute = _brute_min(mu, S, P, BRUTE_POINTS)
+        cell = Cell3D(mu, S, P, level=2)
+        assert cell.bounded == (m > 0)
+        if m > 0:
+            # identity: min_n h_P(n) - h_E(n) equals the facet margin when E is inside P
+            assert m - 1e-12 <= brute <= m + band
+            checked["bounded"] += 1
+        elif m < -band:
+            assert brute < 0  # a sampled unbounded direction confirms
+            checked["unbounded"] += 1
+    assert checked["bounded"] >= 5 and checked["unbounded"] >= 5
+
+
+@pytest.mark.parametrize("kind", ["generic", "disc", "segment"])
+def test_boundary_and_mesh_points_lie_on_the_boundary(kind):
+    mu, S, P = _config(14, 6, kind)
+    E = Ellipsoid(mu, S)
+    cell = Cell3D(mu, S, P, level=3)
+    X, own = cell.boundary(400)
+    V, T, towner = cell.mesh()
+    assert X.shape == (400, 3) and own.shape == (400,) and T.shape[1] == 3
+    assert towner.shape == (len(T),) and set(np.unique(own)) <= set(cell.owners_present.tolist())
+    for pts, o in ((X, own), (V, None)):
+        dE = E.distance(pts)
+        dmin = np.min(np.linalg.norm(pts[:, None] - P[None], axis=2), axis=1)
+        size = np.linalg.norm(pts - mu, axis=1)
+        assert np.all(np.abs(dE - dmin) <= ON_BOUNDARY_RTOL * size)  # on the boundary
+        if o is not None:  # and the returned owner is a nearest pursuer
+            dP = np.linalg.norm(pts - P[o], axis=1)
+            assert np.all(dP <= dmin + ON_BOUNDARY_RTOL * size)
+
+
+@pytest.mark.parametrize("kind", ["generic", "disc"])
+def test_mesh_is_closed_and_outward(kind):
+    mu, S, P = _config(15, 8, kind)
+    cell = Cell3D(mu, S, P, level=3)
+    V, T, _ = cell.mesh()
+    A = 0.5 * np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]])
+    # a closed surface has zero total area vector
+    assert np.linalg.norm(A.sum(axis=0)) <= 1e-12 * np.linalg.norm(A, axis=1).sum()
+    assert cell.area > Ellipsoid(mu, S).volume > 0 or kind == "disc"
