@@ -114,6 +114,10 @@ def _gauss01(m):
     return 0.5 * (x + 1.0), 0.5 * w
 
 
+#: Signs of the two roots ``2 phi = gamma +- beta`` of a validity endpoint equation.
+_PLUS_MINUS = np.array([1.0, -1.0])
+
+
 def _cross(u, v):
     """z-component of the 2-D cross product, row-wise."""
     return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
@@ -161,10 +165,9 @@ class Cell2D:
         self.pursuers = np.asarray(pursuers, dtype=float)
         self._mu_c = complex(self.center[0], self.center[1])
         self._P_c = self.pursuers[:, 0] + 1j * self.pursuers[:, 1]
+        self._dP_c = self._P_c - self._mu_c
         self._setup_boundary()
-        self._scale = float(
-            np.max(np.linalg.norm(self.pursuers - self.center, axis=1)) + self._size
-        )
+        self._scale = float(np.abs(self._dP_c).max()) + self._size
         self.bounded = self._certify_bounded()
         self._pieces = None
         self._nodes = None
@@ -174,7 +177,8 @@ class Cell2D:
     # the boundary of E as periodic counter-clockwise arcs
     def _setup_boundary(self):
         # closed-form eigen-decomposition of the symmetric 2x2 shape
-        (sxx, sxy), (_, syy) = self.shape
+        (sxx, sxy), (_, syy) = self.shape.tolist()
+        self._sig = (sxx, sxy, syy)
         mid = 0.5 * (sxx + syy)
         rad = math.hypot(0.5 * (sxx - syy), sxy)
         wmax = max(mid + rad, 0.0)
@@ -214,26 +218,28 @@ class Cell2D:
         loop: ``u^T v = Re(u conj(v))``, ``u x v = Im(conj(u) v)``, rotation
         by +90 degrees is multiplication by ``i``).
         """
-        T = np.mod(T, self._period)
         mu = self._mu_c
         if not self._rank1:
-            e = np.exp(1j * T)
+            # one smooth 2 pi-periodic arc: no reduction of T needed
             if self._size == 0.0:
+                e = np.exp(1j * T)
                 return np.full(T.shape, mu), np.zeros(T.shape, complex), e, 1j * e
             # in the eigenframe (major axis first): n ∝ (cos psi, k sin psi)
-            c, s = e.real, e.imag
-            k = self._k
-            ks = k * s
-            den = c * c + ks * ks
-            n = (self._rot0 / np.sqrt(den)) * (c + 1j * ks)
-            dn = (1j * k / den) * n  # dphi/dpsi = k / den, dn/dphi = i n
+            c = np.cos(T)
+            ks = self._k * np.sin(T)
+            c2, ks2 = c * c, ks * ks
+            den = c2 + ks2
+            rot0 = self._rot0
+            n = (rot0 * c + (1j * rot0) * ks) * den**-0.5
+            dn = n * ((1j * self._k) / den)  # dphi/dpsi = k / den, dn/dphi = i n
             l1, l2 = self._lam
             # Sigma n / sqrt(n^T Sigma n) in the eigenframe, then rotated back
-            sig_den = l1 * c * c + l2 * ks * ks  # = den * n^T Sigma n
-            a = mu + self._rot0 * (l1 * c + 1j * (l2 * ks)) / np.sqrt(sig_den)
+            sig_den = l1 * c2 + l2 * ks2  # = den * n^T Sigma n
+            a = ((rot0 * l1) * c + (1j * rot0 * l2) * ks) * sig_den**-0.5 + mu
             # da/dpsi = rho dn/dpsi with rho = det / (n^T Sigma n)^(3/2)
-            da = (self._det * (den / sig_den) ** 1.5) * dn
+            da = dn * (self._det * (den / sig_den) ** 1.5)
             return a, da, n, dn
+        T = np.mod(T, self._period)
         # rank 1
         v = self._v_c
         L = self._half
@@ -262,27 +268,28 @@ class Cell2D:
         n[flat2] = -n0
         return a, da, n, dn
 
-    def _kappa(self, T, idx=None):
-        """``kappa_i = 2 D_i / |p_i - a|^2`` at ``T`` (m,): (m, N), or (m,) for ``idx`` (m,)."""
-        a, _, n, _ = self._frames(T)
-        if idx is None:
-            d = self._P_c[None, :] - a[:, None]
-            return 2.0 * (d * np.conj(n)[:, None]).real / (d.real**2 + d.imag**2)
-        d = self._P_c[idx] - a
-        return 2.0 * (d * np.conj(n)).real / (d.real**2 + d.imag**2)
+    def _kappa(self, T, deriv=False):
+        """``kappa_i = 2 D_i / |p_i - a|^2`` of every pursuer at ``T`` (m,): (m, N).
+
+        With ``deriv`` also ``dkappa_i/dT`` (m, N), from ``D' = (p - a)^T n'``
+        and ``|p - a|^2' = -2 (p - a)^T a'`` (one frame evaluation for both).
+        """
+        a, da, n, dn = self._frames(T)
+        d = self._P_c[None, :] - a[:, None]  # p_i - a, (m, N)
+        dc = np.conj(d)
+        N2 = (dc * d).real
+        kap = 2.0 * (dc * n[:, None]).real / N2
+        if not deriv:
+            return kap
+        # kappa' = (2 D' - kappa |d|^2') / |d|^2
+        dkap = (2.0 * (dc * dn[:, None]).real + 2.0 * kap * (dc * da[:, None]).real) / N2
+        return kap, dkap
 
     def _kappa_diff(self, T, ia, ib):
         """``f = kappa_ia - kappa_ib`` and ``df/dT`` at ``T`` (m,)."""
-        a, da, n, dn = self._frames(T)
-        out = []
-        for idx in (ia, ib):
-            d = self._P_c[idx] - a
-            N = d.real**2 + d.imag**2
-            kap = 2.0 * (d * np.conj(n)).real / N
-            dD = (d * np.conj(dn)).real
-            dN = -2.0 * (d * np.conj(da)).real
-            out.append((kap, 2.0 * dD / N - kap * dN / N))
-        return out[0][0] - out[1][0], out[0][1] - out[1][1]
+        K, dK = self._kappa(T, deriv=True)
+        idx = np.arange(K.shape[0])
+        return K[idx, ia] - K[idx, ib], dK[idx, ia] - dK[idx, ib]
 
     # ------------------------------------------------------------------
     # boundedness certificate
@@ -298,26 +305,20 @@ class Cell2D:
         P = self.pursuers
         mu = self.center
         if not self._rank1:
-            d = P - mu
-            M11 = d[:, 0] ** 2 - self.shape[0, 0]
-            M22 = d[:, 1] ** 2 - self.shape[1, 1]
-            M12 = d[:, 0] * d[:, 1] - self.shape[0, 1]
-            A = 0.5 * (M11 + M22)
-            B = 0.5 * (M11 - M22)
-            R = np.hypot(B, M12)
-            gam = np.arctan2(M12, B)
-            beta = np.arccos(np.clip(-A / np.maximum(R, 1e-300), -1.0, 1.0))
-            phis = (
-                0.5 * (gam[:, None] + beta[:, None] * np.array([1.0, -1.0, 1.0, -1.0]))
-                + np.array([0.0, 0.0, math.pi, math.pi])
-            ).ravel()
-            owner = np.repeat(np.arange(P.shape[0]), 4)
-            # psi from phi: tan(psi) = tan(phi - theta0) / k
-            x = phis - self._theta0
-            c, s = np.cos(x), np.sin(x)
-            k = self._k
-            T = x + np.arctan2((1.0 / k - 1.0) * s * c, c * c + s * s / k)
-            return np.mod(T, self._period), owner
+            dc = self._dP_c  # p_i - mu as complex numbers
+            sxx, sxy, syy = self._sig
+            # A + B cos 2phi + C sin 2phi = A + Re(conj(Z) e^{2 i phi}), Z = B + iC
+            Z = 0.5 * (dc * dc - complex(sxx - syy, 2.0 * sxy))
+            A = 0.5 * ((dc * dc.conj()).real - (sxx + syy))
+            gam = np.arctan2(Z.imag, Z.real)
+            beta = np.arccos(np.clip(-A / np.maximum(np.abs(Z), 1e-300), -1.0, 1.0))
+            # roots 2 phi = gam +- beta (mod 2 pi); x = phi - theta0 in the eigenframe
+            x = 0.5 * (gam[:, None] + beta[:, None] * _PLUS_MINUS) - self._theta0
+            # psi from phi: tan(psi) = tan(phi - theta0) / k, same quadrant (k > 0);
+            # the roots phi + pi give psi + pi
+            psi = np.arctan2(np.sin(x) * (1.0 / self._k), np.cos(x)).ravel()
+            owner = np.arange(P.shape[0]).repeat(2)
+            return np.concatenate([psi, psi + math.pi]), np.concatenate([owner, owner])
         v, L = self._v, self._half
         phiv = math.atan2(v[1], v[0])
         Ts, owners = [], []
@@ -344,77 +345,136 @@ class Cell2D:
         Tv, own = self._validity_endpoints()
         self._scan_T = np.linspace(0.0, self._period, self._scan_points, endpoint=False)
         T = np.concatenate([Tv, self._junctions, self._scan_T])
-        K = self._kappa(T)
+        # the scan's derivatives give the breakpoints' Hermite starting guesses
+        K, dK = self._kappa(T, deriv=True)
         self._scan_K = K[-self._scan_points:]
+        self._scan_dK = dK[-self._scan_points:]
         nv = Tv.size
         K = K[: nv + self._junctions.size]
         K[np.arange(nv), own] = -np.inf  # a pursuer never bounds its own limiting ray
-        return bool(np.all(K.max(axis=1) > BOUNDED_RTOL / self._scale))
+        return bool(K.max(axis=1).min() > BOUNDED_RTOL / self._scale)
 
     # ------------------------------------------------------------------
     # exact ownership pieces
-    def _breakpoints(self, lo, hi, ia, ib, flo, fhi):
+    def _breakpoints(self, lo, hi, ia, ib, flo, fhi, x=None):
         """Roots of ``f = kappa_ia - kappa_ib`` bracketed in ``[lo, hi]``, shape (K,).
 
-        ``flo``, ``fhi``: ``f`` at the bracket ends.  Newton's method with the
-        analytic ``df/dT`` from the secant of the bracket, safeguarded by
-        bisection (vectorised over all brackets).
+        ``flo``, ``fhi``: ``f`` at the bracket ends (opposite signs); ``x``:
+        starting guesses inside the brackets (default: the secant root).
+        Newton's method with the analytic ``df/dT``, safeguarded by bisection
+        (vectorised over all brackets).
+
+        Returns
+        -------
+        root : ndarray, shape (K,)
+        x_last, K_last : ndarray, shapes (K,) and (K, N)
+            The last point evaluated (within ``ROOT_STEP_TOL`` of the root
+            unless the bracket collapsed) and every pursuer's ``kappa`` there,
+            for the sliver check without another evaluation.
         """
         with np.errstate(divide="ignore", invalid="ignore"):
-            x = lo - flo * (hi - lo) / (fhi - flo)
-        x = np.where(np.isfinite(x) & (x > lo) & (x < hi), x, 0.5 * (lo + hi))
-        for _ in range(_ROOT_MAX_ITER):
-            f, df = self._kappa_diff(x, ia, ib)
-            same = np.sign(f) == np.sign(flo)
-            lo = np.where(same, x, lo)
-            flo = np.where(same, f, flo)
-            hi = np.where(same, hi, x)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                new = x - f / df
-            out = ~((new >= lo) & (new <= hi))
-            new = np.where(out, 0.5 * (lo + hi), new)
-            step = np.abs(new - x)
-            x = new
-            # quadratic convergence: after a Newton step of size h the error is ~h^2
-            if np.all((step <= ROOT_STEP_TOL) & ~out | (hi - lo <= ROOT_XTOL) | (f == 0.0)):
-                break
-        return x
+            if x is None:
+                x = lo - flo * (hi - lo) / (fhi - flo)
+            x = np.where((x > lo) & (x < hi), x, 0.5 * (lo + hi))  # NaN fails the test
+            pos = flo > 0.0
+            idx = np.arange(x.size)
+            for _ in range(_ROOT_MAX_ITER):
+                K, dK = self._kappa(x, deriv=True)
+                f = K[idx, ia] - K[idx, ib]
+                # keep the sign change inside [lo, hi]
+                same = (f > 0.0) == pos
+                lo = np.where(same, x, lo)
+                hi = np.where(same, hi, x)
+                new = x - f / (dK[idx, ia] - dK[idx, ib])
+                out = ~((new >= lo) & (new <= hi))
+                new = np.where(out, 0.5 * (lo + hi), new)
+                # quadratic convergence: after a Newton step of size h the error is ~h^2
+                done = (np.abs(new - x) <= ROOT_STEP_TOL) & ~out | (hi - lo <= ROOT_XTOL) | (f == 0.0)
+                if done.all():
+                    return new, x, K
+                x = new
+        return x, x, self._kappa(x)
+
+    @staticmethod
+    def _hermite_guess(lo, hi, flo, fhi, dlo, dhi):
+        """Root of the cubic Hermite interpolant of ``f`` on each bracket, shape (K,).
+
+        ``f`` and ``f'`` are known at both ends from the scan, so the cubic
+        locates a simple root to ``O(h^4)`` (``h`` the scan spacing) and one
+        Newton step on the true ``f`` usually meets ``ROOT_STEP_TOL``.  Plain
+        floats: there are only about as many brackets as pursuers, and the
+        guess needs no accuracy guarantee (``_breakpoints`` is safeguarded).
+        """
+        out = []
+        for a, b, y0, y1, g0, g1 in zip(lo.tolist(), hi.tolist(), flo.tolist(), fhi.tolist(),
+                                        dlo.tolist(), dhi.tolist()):
+            h = b - a
+            d0, d1 = g0 * h, g1 * h
+            # H(s) = y0 + d0 s + c2 s^2 + c3 s^3 on s in [0, 1]
+            c2 = 3.0 * (y1 - y0) - 2.0 * d0 - d1
+            c3 = 2.0 * (y0 - y1) + d0 + d1
+            s = y0 / (y0 - y1) if y0 != y1 else 0.5  # the secant root
+            for _ in range(4):
+                dH = (3.0 * c3 * s + 2.0 * c2) * s + d0
+                if dH == 0.0:
+                    break
+                step = (((c3 * s + c2) * s + d0) * s + y0) / dH
+                s -= step
+                if not 0.0 < s < 1.0:
+                    s = y0 / (y0 - y1) if y0 != y1 else 0.5
+                    break
+                if abs(step) <= 1e-12:
+                    break
+            out.append(a + s * h)
+        return np.array(out)
 
     def _compute_pieces(self):
         """Pieces ``(lo, hi, owner)`` covering one period, split at arc junctions."""
         per = self._period
         T = np.append(self._scan_T, per)
         K = np.vstack([self._scan_K, self._scan_K[:1]])
+        dK = np.vstack([self._scan_dK, self._scan_dK[:1]])
         owner = np.argmax(K, axis=1)
         change = np.nonzero(owner[:-1] != owner[1:])[0]
         lo, hi = T[change], T[change + 1]
         oa, ob = owner[change], owner[change + 1]
         flo = K[change, oa] - K[change, ob]
         fhi = K[change + 1, oa] - K[change + 1, ob]
+        x0 = self._hermite_guess(lo, hi, flo, fhi, dK[change, oa] - dK[change, ob],
+                                 dK[change + 1, oa] - dK[change + 1, ob])
         roots, right = [], []
-        # refine; if a third pursuer beats both at a root it owns a sliver: split the bracket
+        # refine; if a third pursuer beats both near a root it owns a sliver: split the bracket
         for _ in range(8):
             if lo.size == 0:
                 break
-            x = self._breakpoints(lo, hi, oa, ob, flo, fhi)
-            Kx = self._kappa(x)
+            x, xs, Kx = self._breakpoints(lo, hi, oa, ob, flo, fhi, x0)
+            x0 = None
             best = np.argmax(Kx, axis=1)
             idx = np.arange(x.size)
-            kx = Kx[idx, oa]
-            ok = Kx[idx, best] <= kx + 1e-12 * np.abs(kx)
+            # compare with the better of a, b: xs is only within ROOT_STEP_TOL of the root
+            kab = np.maximum(Kx[idx, oa], Kx[idx, ob])
+            ok = Kx[idx, best] <= kab + 1e-12 * np.abs(kab)
+            if ok.all():
+                roots.append(x)
+                right.append(ob)
+                break
             roots.append(x[ok])
             right.append(ob[ok])
             bad = ~ok
             c = best[bad]
-            fc = Kx[bad, oa[bad]] - Kx[bad, c]  # < 0: c beats a at the root
-            lo, hi, oa, ob, flo, fhi = (
-                np.concatenate([lo[bad], x[bad]]),
-                np.concatenate([x[bad], hi[bad]]),
+            xs = xs[bad]
+            # c beats both a and b at xs: brackets [lo, xs] for (a, c) and [xs, hi] for (c, b)
+            lo, hi, oa, ob = (
+                np.concatenate([lo[bad], xs]),
+                np.concatenate([xs, hi[bad]]),
                 np.concatenate([oa[bad], c]),
                 np.concatenate([c, ob[bad]]),
-                np.concatenate([self._fdiff(lo[bad], oa[bad], c), -fc]),
-                np.concatenate([fc, Kx[bad, c] - Kx[bad, ob[bad]]]),
             )
+            Ke = self._kappa(np.concatenate([lo[: c.size], hi[c.size:]]))
+            fx = Kx[bad, oa[: c.size]] - Kx[bad, c]  # < 0
+            j = np.arange(c.size)
+            flo = np.concatenate([Ke[j, oa[: c.size]] - Ke[j, c], Kx[bad, c] - Kx[bad, ob[c.size:]]])
+            fhi = np.concatenate([fx, Ke[j + c.size, c] - Ke[j + c.size, ob[c.size:]]])
         roots = np.mod(np.concatenate(roots) if roots else np.empty(0), per)
         right = np.concatenate(right) if right else np.empty(0, dtype=int)
         order = np.argsort(roots)
@@ -429,10 +489,6 @@ class Cell2D:
         starts = np.append(cuts, cuts[0] + per)
         keep = starts[1:] - starts[:-1] > 0.0
         self._pieces = (starts[:-1][keep], starts[1:][keep], owners[keep])
-
-    def _fdiff(self, T, ia, ib):
-        """``kappa_ia - kappa_ib`` at ``T`` (m,)."""
-        return self._kappa_diff(T, ia, ib)[0]
 
     @property
     def pieces(self):

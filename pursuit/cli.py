@@ -39,6 +39,7 @@ def _parser():
     r.add_argument("--dim", type=int, choices=(2, 3), default=2)
     r.add_argument("--pursuers", type=int, default=None, help="number of pursuers (default 4 in 2-D, 6 in 3-D)")
     r.add_argument("--max-steps", type=int, default=300, help="step limit of an episode (a timeout)")
+    r.add_argument("--substeps", type=int, default=1, help="control steps per measurement (default 1, the paper)")
     r.add_argument("--noise-factor", type=float, default=0.1, help="noise radius per unit distance")
     r.add_argument("--noise-draw", choices=NOISE_DRAWS, default="mixed")
     r.add_argument("--axis-range", type=float, nargs=2, default=(1.0, 5.0), help="initial estimate semi-axes")
@@ -77,6 +78,7 @@ def reproduce(args):
     )
     config = PursuitConfig(
         max_steps=args.max_steps,
+        substeps=args.substeps,
         filter=args.filter,
         sensing=Sensing(factor=args.noise_factor, mode=args.sensing, draw=args.noise_draw),
     )

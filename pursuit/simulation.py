@@ -4,7 +4,8 @@ One step of length ``dt`` (paper Sections 4-5), from time ``t_j`` to ``t_{j+1}``
 
 1. the pursuers choose velocities from the shared estimate ``E_j`` alone;
 2. the evader moves by its strategy (it sees everything exactly), the
-   pursuers move;
+   pursuers move (``substeps`` control steps of ``dt / substeps`` each, the
+   estimate held fixed);
 3. the filter predicts with the evader's reachable ball ``|w| <= v_e dt`` and
    updates with the new measurement(s) (:class:`~pursuit.sensing.Sensing`),
    giving ``E_{j+1}``;
@@ -67,6 +68,12 @@ class PursuitConfig:
     sensing : Sensing
     policy : str
         Pursuer policy name (see :data:`POLICIES`).
+    substeps : int
+        Control steps per measurement interval: the pursuers (and the
+        evader) re-plan every ``dt / substeps`` while the estimate is held
+        fixed between two updates.  1 is the paper's setting; larger values
+        approach the continuous-time control of Theorem 1 (the area's
+        growth over one control step is O((dt/substeps)^2)).
     """
 
     dt: float = 1.0
@@ -77,8 +84,11 @@ class PursuitConfig:
     filter: str = "volume"
     sensing: Sensing = field(default_factory=Sensing)
     policy: str = "area_min"
+    substeps: int = 1
 
     def __post_init__(self):
+        if not (isinstance(self.substeps, int) and self.substeps >= 1):
+            raise ValueError(f"substeps must be an integer >= 1, got {self.substeps!r}")
         if self.filter not in FILTERS:
             raise ValueError(f"filter must be one of {FILTERS}, got {self.filter!r}")
         if self.policy not in POLICIES:
@@ -291,14 +301,23 @@ def simulate(scenario, strategy, config=None, rng=None, meta=None):
         rec["inside"].append(bool(E.contains(e, tol=1e-9)))
 
     captured, capture_time = False, None
+    h = cfg.dt / cfg.substeps
     U, S, inside = pursuer_velocities(policy, filt.estimate, P)
     record(S.area if S is not None else np.inf)
     for step in range(1, cfg.max_steps + 1):
-        v = evader.velocity(e, P, rng)
-        P_next = P + cfg.dt * U
-        increases.append(_area_increase(filt.estimate, S, inside, P_next))
-        e = e + cfg.dt * v
-        P = P_next
+        growth = []
+        for sub in range(1, cfg.substeps + 1):  # control between two measurements
+            if sub > 1:
+                U, S, inside = pursuer_velocities(policy, filt.estimate, P)
+            v = evader.velocity(e, P, rng)
+            P_next = P + h * U
+            growth.append(_area_increase(filt.estimate, S, inside, P_next))
+            e = e + h * v
+            P = P_next
+            if np.min(np.linalg.norm(P - e, axis=1)) <= cfg.capture_radius:
+                captured, capture_time = True, (step - 1) * cfg.dt + sub * h
+                break
+        increases.append(float(np.nanmax(growth)) if np.any(np.isfinite(growth)) else float("nan"))
         predicted = _predicted_for_bounds(filt.estimate, reach)
         measurements = cfg.sensing.measure(e, P, predicted, rng)
         if fused:
@@ -306,8 +325,7 @@ def simulate(scenario, strategy, config=None, rng=None, meta=None):
         else:
             filt.predict(reach)
             filt.update(measurements)
-        if np.min(np.linalg.norm(P - e, axis=1)) <= cfg.capture_radius:
-            captured, capture_time = True, step * cfg.dt
+        if captured:
             record(np.nan)
             break
         U, S, inside = pursuer_velocities(policy, filt.estimate, P)
