@@ -65,6 +65,7 @@ internally, to keep the number of numpy calls per evaluation small.
 
 from __future__ import annotations
 
+import bisect
 import functools
 import math
 
@@ -105,6 +106,14 @@ def _legendre_tail(m):
         Pk = np.polynomial.legendre.Legendre.basis(k)(x)
         rows.append((2 * k + 1) / 2 * w * Pk)
     return np.array(rows)
+
+
+@functools.lru_cache(maxsize=16)
+def _unit_grid(m):
+    """``m`` evenly spaced points ``j / m`` of [0, 1) (read-only; a constant of ``m``)."""
+    x = np.arange(m) / m
+    x.flags.writeable = False
+    return x
 
 
 @functools.lru_cache(maxsize=16)
@@ -343,7 +352,7 @@ class Cell2D:
         ownership scan is evaluated in the same pass (one vectorised call).
         """
         Tv, own = self._validity_endpoints()
-        self._scan_T = np.linspace(0.0, self._period, self._scan_points, endpoint=False)
+        self._scan_T = _unit_grid(self._scan_points) * self._period
         T = np.concatenate([Tv, self._junctions, self._scan_T])
         # the scan's derivatives give the breakpoints' Hermite starting guesses
         K, dK = self._kappa(T, deriv=True)
@@ -431,17 +440,19 @@ class Cell2D:
     def _compute_pieces(self):
         """Pieces ``(lo, hi, owner)`` covering one period, split at arc junctions."""
         per = self._period
-        T = np.append(self._scan_T, per)
-        K = np.vstack([self._scan_K, self._scan_K[:1]])
-        dK = np.vstack([self._scan_dK, self._scan_dK[:1]])
+        K, dK = self._scan_K, self._scan_dK
         owner = np.argmax(K, axis=1)
-        change = np.nonzero(owner[:-1] != owner[1:])[0]
-        lo, hi = T[change], T[change + 1]
-        oa, ob = owner[change], owner[change + 1]
+        nxt = np.concatenate([owner[1:], owner[:1]])  # periodic: the last point's successor is T = 0
+        change = np.flatnonzero(owner != nxt)
+        j = change + 1
+        j[j == owner.size] = 0
+        lo = self._scan_T[change]
+        hi = lo + per / owner.size
+        oa, ob = owner[change], owner[j]
         flo = K[change, oa] - K[change, ob]
-        fhi = K[change + 1, oa] - K[change + 1, ob]
+        fhi = K[j, oa] - K[j, ob]
         x0 = self._hermite_guess(lo, hi, flo, fhi, dK[change, oa] - dK[change, ob],
-                                 dK[change + 1, oa] - dK[change + 1, ob])
+                                 dK[j, oa] - dK[j, ob])
         roots, right = [], []
         # refine; if a third pursuer beats both near a root it owns a sliver: split the bracket
         for _ in range(8):
@@ -475,20 +486,22 @@ class Cell2D:
             j = np.arange(c.size)
             flo = np.concatenate([Ke[j, oa[: c.size]] - Ke[j, c], Kx[bad, c] - Kx[bad, ob[c.size:]]])
             fhi = np.concatenate([fx, Ke[j + c.size, c] - Ke[j + c.size, ob[c.size:]]])
-        roots = np.mod(np.concatenate(roots) if roots else np.empty(0), per)
-        right = np.concatenate(right) if right else np.empty(0, dtype=int)
-        order = np.argsort(roots)
-        roots, right = roots[order], right[order]
-        if roots.size == 0:  # one owner all round (possible only in exotic cases)
-            roots, right = np.array([0.0]), owner[:1]
+        # plain Python from here: about as many breakpoints as pursuers
+        pairs = sorted(zip(np.mod(np.concatenate(roots), per).tolist(),
+                           np.concatenate(right).tolist())) if roots else []
+        if not pairs:  # one owner all round (possible only in exotic cases)
+            pairs = [(0.0, int(owner[0]))]
+        rts = [t for t, _ in pairs]
         # cut points: breakpoints and junctions; a piece's owner is the right owner
-        # of the last breakpoint at or before its start (cyclically)
-        cuts = np.unique(np.concatenate([roots, self._junctions]))
-        k = np.searchsorted(roots, cuts, side="right") - 1  # -1 wraps to the last root
-        owners = right[k]
-        starts = np.append(cuts, cuts[0] + per)
-        keep = starts[1:] - starts[:-1] > 0.0
-        self._pieces = (starts[:-1][keep], starts[1:][keep], owners[keep])
+        # of the last breakpoint at or before its start (cyclically: index -1)
+        cuts = sorted(set(rts).union(self._junctions.tolist()))
+        ends = cuts[1:] + [cuts[0] + per]
+        keep = [i for i in range(len(cuts)) if ends[i] > cuts[i]]
+        self._pieces = (
+            np.array([cuts[i] for i in keep]),
+            np.array([ends[i] for i in keep]),
+            np.array([pairs[bisect.bisect_right(rts, cuts[i]) - 1][1] for i in keep], dtype=int),
+        )
 
     @property
     def pieces(self):
@@ -515,22 +528,26 @@ class Cell2D:
     # ------------------------------------------------------------------
     # quadrature
     def _eval_nodes(self, sub_lo, width, sub_owner):
-        """Boundary geometry at the Gauss nodes of sub-intervals, flat arrays (S * G,)."""
+        """Boundary geometry at the Gauss nodes of sub-intervals, flat arrays (S * G,).
+
+        Also the Green integrand ``(q - mu) x q'`` (key ``green``), which both
+        the area and the adaptive accuracy check use.
+        """
         x01, w01 = _gauss01(self._gauss)
-        T = sub_lo[:, None] + x01 * width[:, None]
-        a, da, n, dn = self._frames(T.ravel())
-        owner = np.repeat(sub_owner, self._gauss)
+        T = (sub_lo[:, None] + x01 * width[:, None]).ravel()
+        a, da, n, dn = self._frames(T)
+        owner = sub_owner.repeat(self._gauss)
         p = self._P_c[owner]
-        d = p - a
-        D = (d * np.conj(n)).real
-        r = (d.real**2 + d.imag**2) / (2.0 * D)
-        dN = -2.0 * (d * np.conj(da)).real
-        dD = (d * np.conj(dn)).real
-        dr = dN / (2.0 * D) - r * dD / D
+        dc = np.conj(p - a)
+        D = (dc * n).real
+        r = (dc * (p - a)).real / (2.0 * D)
+        # r = |d|^2 / (2 D), d = p - a: r' = (-d^T a' - r D') / D
+        dr = -((dc * da).real + r * (dc * dn).real) / D
         q = a + r * n
         dq = da + dr * n + r * dn
-        return dict(T=T.ravel(), W=(w01 * width[:, None]).ravel(), owner=owner, a=a, da=da,
-                    n=n, dn=dn, p=p, D=D, r=r, q=q, dq=dq)
+        green = (np.conj(q - self._mu_c) * dq).imag
+        return dict(T=T, W=(w01 * width[:, None]).ravel(), owner=owner, a=a, da=da,
+                    n=n, dn=dn, p=p, D=D, r=r, q=q, dq=dq, green=green)
 
     def _node_data(self):
         """Quadrature nodes and the boundary geometry there (cached), flat arrays (m,).
@@ -545,31 +562,34 @@ class Cell2D:
             return self._nodes
         lo, hi, own = self.pieces
         hmax = self._period / self._subintervals
-        m = np.maximum(np.ceil((hi - lo) / hmax).astype(int), 1)
-        piece = np.repeat(np.arange(lo.size), m)
-        first = np.repeat(np.cumsum(m) - m, m)
-        j = np.arange(piece.size) - first
-        width = ((hi - lo) / m)[piece]
-        sub_lo = lo[piece] + j * width
-        sub_owner = own[piece]
-        tail = _legendre_tail(self._gauss)
+        # plain Python: a few pieces, a dozen or two sub-intervals
+        sub_lo, width, sub_owner = [], [], []
+        for start, stop, o in zip(lo.tolist(), hi.tolist(), own.tolist()):
+            m = max(math.ceil((stop - start) / hmax), 1)
+            w = (stop - start) / m
+            sub_lo += [start + j * w for j in range(m)]
+            width += [w] * m
+            sub_owner += [o] * m
+        sub_lo, width, sub_owner = np.array(sub_lo), np.array(width), np.array(sub_owner, dtype=int)
+        G = self._gauss
+        tail = _legendre_tail(G)
         done = []
         todo = self._eval_nodes(sub_lo, width, sub_owner)
-        total = None
+        # (tail error of a sub-interval) > QUAD_RTOL * area * width / period
+        thresh = QUAD_RTOL * abs(0.5 * np.dot(todo["W"], todo["green"])) / self._period
         for level in range(_MAX_REFINE + 1):
-            f = (np.conj(todo["q"] - self._mu_c) * todo["dq"]).imag.reshape(-1, self._gauss)
-            if total is None:
-                total = abs(0.5 * np.dot(todo["W"], f.ravel()))
+            f = todo["green"].reshape(-1, G)
             # Legendre coefficients decay like c_k ~ c_0 rho^k and the Gauss rule
             # is exact to degree 2G - 1, so its error is ~ c_0 rho^(2G) ~ c_tail^2 / c_0
+            # (times the width, which cancels against the threshold's)
             coef = np.abs(f @ tail.T)
-            c0 = np.maximum(coef[:, 0], np.abs(f).mean(axis=1))
-            err = coef[:, 1:].max(axis=1) ** 2 / np.maximum(c0, 1e-300) * width
-            bad = err > QUAD_RTOL * total * (width / self._period)
-            if level == _MAX_REFINE or not np.any(bad):
+            c_tail = np.maximum(coef[:, 1], coef[:, 2])
+            c0 = np.maximum(np.maximum(coef[:, 0], np.abs(f).sum(axis=1) * (1.0 / G)), 1e-300)
+            bad = c_tail * c_tail > thresh * c0
+            if level == _MAX_REFINE or not bad.any():
                 done.append(todo)
                 break
-            keep = np.repeat(~bad, self._gauss)
+            keep = np.repeat(~bad, G)
             done.append({key: val[keep] for key, val in todo.items()})
             half = 0.5 * width[bad]
             sub_lo = np.concatenate([sub_lo[bad], sub_lo[bad] + half])
@@ -593,7 +613,7 @@ class Cell2D:
         if not self.bounded:
             return math.inf
         nd = self._node_data()
-        return float(0.5 * np.dot(nd["W"], (np.conj(nd["q"] - self._mu_c) * nd["dq"]).imag))
+        return float(0.5 * np.dot(nd["W"], nd["green"]))
 
     @property
     def area_by_rays(self):

@@ -62,10 +62,11 @@ def _speeds(speeds, v_max, n):
 def steer_against(z, speeds):
     """Closed-form step ``u_i = -v_i z_i / |z_i|`` (``0`` where ``z_i = 0``), shape (N, d)."""
     z = np.asarray(z, dtype=float)
-    norm = np.linalg.norm(z, axis=1)
+    norm = np.sqrt((z * z).sum(axis=1))  # = np.linalg.norm(z, axis=1), fewer calls
     tiny = ZERO_FLUX_RTOL * max(float(norm.max(initial=0.0)), 1e-300)
-    scale = np.where(norm > tiny, np.asarray(speeds) / np.where(norm > tiny, norm, 1.0), 0.0)
-    return -z * scale[:, None]
+    big = norm > tiny
+    scale = np.where(big, np.asarray(speeds) / np.where(big, norm, 1.0), 0.0)
+    return z * -scale[:, None]
 
 
 class FluxStep:

@@ -11,6 +11,8 @@ dispatches to :class:`pursuit.cell2d.Cell2D` (2-D) or
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from setmem import Ellipsoid
@@ -34,13 +36,24 @@ def _inside_or_on(estimate, P):
     Works in the eigenbasis so that degenerate shapes are handled: a point
     off the affine hull (beyond round-off) is outside.
     """
-    w, V = estimate.eig
+    w, V = estimate.eig  # cached on the estimate
     Z = (P - estimate.center) @ V
+    if w[0] > 0:  # full rank (the common case): no affine hull to leave
+        return (Z * Z / w).sum(axis=1) <= 1.0 + INSIDE_RTOL
     pos = w > 0
     g2 = np.sum(Z[:, pos] ** 2 / w[pos], axis=1)
     scale = max(float(np.sqrt(w[-1])), float(np.max(np.abs(estimate.center))), 1.0)
     off = np.linalg.norm(Z[:, ~pos], axis=1) > 1e-12 * scale
     return ~off & (g2 <= 1.0 + INSIDE_RTOL)
+
+
+@functools.lru_cache(maxsize=64)
+def _pairs(n):
+    """Index arrays ``(i, j)`` of all pairs ``i < j < n``, in row-major order (read-only)."""
+    i, j = np.triu_indices(n, 1)
+    i.flags.writeable = False
+    j.flags.writeable = False
+    return i, j
 
 
 class SafeReachableSet:
@@ -90,22 +103,22 @@ class SafeReachableSet:
             raise ValueError(f"pursuers must be an (N, {d}) array to match the estimate, got shape {P.shape}")
         if P.shape[0] < 1:
             raise ValueError("at least one pursuer is required")
-        bad = ~np.all(np.isfinite(P), axis=1)
-        if np.any(bad):
+        if not np.isfinite(P).all():
+            bad = ~np.all(np.isfinite(P), axis=1)
             raise ValueError(f"pursuer {int(np.argmax(bad))} has NaN or infinite coordinates")
         inside = _inside_or_on(estimate, P)
-        if np.any(inside):
+        if inside.any():
             i = int(np.argmax(inside))
             raise ValueError(f"pursuer {i} at {P[i].tolist()} is inside or on the estimate")
         mu = estimate.center
-        size = float(np.max(np.abs(P - mu))) + float(np.sqrt(max(estimate.eig[0][-1], 0.0)))
         if P.shape[0] > 1:
-            gap = np.linalg.norm(P[:, None, :] - P[None, :, :], axis=2)
-            gap[np.diag_indices_from(gap)] = np.inf
+            size = float(np.abs(P - mu).max()) + float(np.sqrt(max(estimate.eig[0][-1], 0.0)))
+            # the N (N - 1) / 2 pairwise distances, vectorised
+            i, j = _pairs(P.shape[0])
+            gap = np.sqrt(((P[i] - P[j]) ** 2).sum(axis=1))
             if gap.min() <= COINCIDENT_RTOL * size:
-                i, j = np.unravel_index(np.argmin(gap), gap.shape)
-                i, j = sorted((int(i), int(j)))
-                raise ValueError(f"pursuers {i} and {j} coincide")
+                k = int(np.argmin(gap))  # the first closest pair, as (i, j) with i < j
+                raise ValueError(f"pursuers {int(i[k])} and {int(j[k])} coincide")
         P = np.array(P)
         P.flags.writeable = False
         self._estimate = estimate

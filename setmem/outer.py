@@ -371,7 +371,9 @@ def predict_update(E, disturbance, measurements, A=None, B=None, method="sdp", C
     m = T.shape[1]
 
     def fallback():
-        return _intersect(predict(E, disturbance, A, B, "volume"), quads, "volume")
+        # the two SDP steps (each with its own closed-form fallback): the
+        # fused answer is then never worse than predicting and updating
+        return _intersect(predict(E, disturbance, A, B, "sdp"), quads, "sdp")
 
     if m == 0 or np.linalg.matrix_rank(T) < E.dim:
         # a flat prediction: the intersection route works in the prediction's own frame

@@ -22,6 +22,7 @@ re-solved with Clarabel (``method="socp"``), as an independent reference.
 from __future__ import annotations
 
 import functools
+import warnings
 
 import cvxpy as cp
 import numpy as np
@@ -31,8 +32,12 @@ __all__ = ["closest_point", "secular_multiplier"]
 _NEWTON_MAX_ITER = 100
 _NEWTON_RTOL = 4e-16
 # The optimum is flat along the boundary, so the solution is only accurate to
-# ~sqrt(gap): ask Clarabel for a tight gap.
-_TIGHT = dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, tol_ktratio=1e-8)
+# ~sqrt(gap): solve at a robust and at a tight gap and keep the better point
+# (a tight solve sometimes stalls short of its target).
+_TOLERANCES = (
+    dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, tol_ktratio=1e-8),
+    dict(tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12, tol_ktratio=1e-8, max_iter=200),
+)
 
 
 def secular_multiplier(w, Z):
@@ -167,14 +172,26 @@ def _projection_socp(dim):
 
 def _closest_socp(E, Q):
     problem, u, L, r = _projection_socp(E.dim)
-    L.value = E.sqrt_shape
+    sqrtQ = E.sqrt_shape
     P = np.empty_like(Q)
     for k, q in enumerate(Q):
-        r.value = E.center - q
-        problem.solve(solver=cp.CLARABEL, **_TIGHT)
-        if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or u.value is None:
+        # scale the problem to unit size: the solver's tolerances are relative
+        s = max(1.0, float(np.linalg.norm(q - E.center)))
+        L.value = sqrtQ / s
+        r.value = (E.center - q) / s
+        best, best_val = None, np.inf
+        for tol in _TOLERANCES:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # "may be inaccurate": status checked below
+                problem.solve(solver=cp.CLARABEL, **tol)
+            if problem.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and u.value is not None:
+                uk = u.value / max(1.0, float(np.linalg.norm(u.value)))  # feasible exactly
+                val = float(np.sum((L.value @ uk + r.value) ** 2))
+                if val < best_val:
+                    best, best_val = uk, val
+        if best is None:
             raise RuntimeError(f"projection SOCP failed with status {problem.status!r}")
-        P[k] = E.center + L.value @ u.value
+        P[k] = E.center + sqrtQ @ best
     return P
 
 

@@ -49,8 +49,9 @@ from conftest import (
 CONTAINS_RTOL = 1e-9
 #: relative slack of the ordering volume(sdp) <= volume("volume") <= volume("trace")
 ORDER_RTOL = 1e-6
-#: relative slack of fused predict_update vs predict-then-update
-FUSED_RTOL = 1e-9
+#: relative slack of fused predict_update vs predict-then-update: both are SDP optima at
+#: Clarabel's tolerance (~1e-8 in log volume), and mathematically equal in about half the cases
+FUSED_RTOL = 1e-7
 #: relative slack of the closed forms against the brute-force parameter scan
 SCAN_RTOL = 1e-9
 #: for ill-conditioned inputs the closed forms deliberately inflate by their

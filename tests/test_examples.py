@@ -1,0 +1,67 @@
+"""The examples run headless with short horizons and write their files."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+#: wall-clock limit of one example (they take a few seconds)
+TIMEOUT_S = 120
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def run(tmp_path, script, *args):
+    env = dict(os.environ, MPLBACKEND="Agg")
+    proc = subprocess.run(
+        [sys.executable, str(EXAMPLES / script), *args],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=TIMEOUT_S,
+    )  # fmt: skip
+    assert proc.returncode == 0, f"{script} failed:\n{proc.stdout}\n{proc.stderr}"
+    return proc
+
+
+def assert_png(path):
+    data = path.read_bytes()
+    assert len(data) > 1000 and data.startswith(PNG), path
+
+
+def test_compare_filters(tmp_path):
+    proc = run(tmp_path, "compare_filters.py", "--steps", "10", "--out", "cmp")
+    assert_png(tmp_path / "cmp" / "compare_filters.png")
+    assert "2-D tracking" in proc.stdout and "3-D tracking" in proc.stdout
+
+
+def test_quickstart(tmp_path):
+    proc = run(tmp_path, "quickstart.py")
+    out = proc.stdout
+    assert "after predict" in out and "after update" in out
+    for method in ("volume", "trace", "sdp"):
+        assert method in out
+    assert "0 misses" in out
+    assert not any(tmp_path.iterdir())  # writes nothing
+
+
+def test_pursuit_demo(tmp_path):
+    proc = run(tmp_path, "pursuit_demo.py", "--max-steps", "30")
+    out = tmp_path / "out" / "demo"  # the default output directory, relative to the working directory
+    assert_png(out / "episode.png")
+    assert_png(out / "snapshots.png")
+    assert (out / "episode.npz").stat().st_size > 0
+    assert "captured" in proc.stdout
+    assert "outside the estimate at 0 of" in proc.stdout
+
+
+def test_pursuit_demo_steps_option(tmp_path):
+    np = pytest.importorskip("numpy")
+    run(tmp_path, "pursuit_demo.py", "--steps", "3", "--out", "short", "--strategy", "random_walk")
+    with np.load(tmp_path / "short" / "episode.npz") as z:
+        assert len(z["t"]) <= 4
+
+
+def test_cell_gallery(tmp_path):
+    run(tmp_path, "cell_gallery.py", "--out", "gallery")
+    for name in ("cell_2d.png", "policy_2d.png", "cell_3d.png"):
+        assert_png(tmp_path / "gallery" / name)
