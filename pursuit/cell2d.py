@@ -283,7 +283,10 @@ class Cell2D:
         With ``deriv`` also ``dkappa_i/dT`` (m, N), from ``D' = (p - a)^T n'``
         and ``|p - a|^2' = -2 (p - a)^T a'`` (one frame evaluation for both).
         """
-        a, da, n, dn = self._frames(T)
+        return self._kappa_of_frames(*self._frames(T), deriv=deriv)
+
+    def _kappa_of_frames(self, a, da, n, dn, deriv=False):
+        """:meth:`_kappa` from already evaluated frames (m,)."""
         d = self._P_c[None, :] - a[:, None]  # p_i - a, (m, N)
         dc = np.conj(d)
         N2 = (dc * d).real
@@ -437,9 +440,21 @@ class Cell2D:
             out.append(a + s * h)
         return np.array(out)
 
-    def _compute_pieces(self):
-        """Pieces ``(lo, hi, owner)`` covering one period, split at arc junctions."""
-        per = self._period
+    def _brackets(self):
+        """Ownership changes of the scan and their Hermite starting guesses.
+
+        Returns
+        -------
+        lo, hi, x0 : ndarray, shape (K,)
+            Brackets ``[lo, hi]`` (neighbouring scan points, periodic) and
+            the starting guesses inside them.
+        oa, ob : ndarray of int, shape (K,)
+            Owners at ``lo`` and at ``hi``.
+        flo, fhi : ndarray, shape (K,)
+            ``kappa_oa - kappa_ob`` at ``lo`` and ``hi`` (opposite signs).
+        owner0 : int
+            Owner of the first scan point (used when there is no bracket).
+        """
         K, dK = self._scan_K, self._scan_dK
         owner = np.argmax(K, axis=1)
         nxt = np.concatenate([owner[1:], owner[:1]])  # periodic: the last point's successor is T = 0
@@ -447,24 +462,59 @@ class Cell2D:
         j = change + 1
         j[j == owner.size] = 0
         lo = self._scan_T[change]
-        hi = lo + per / owner.size
+        hi = lo + self._period / owner.size
         oa, ob = owner[change], owner[j]
         flo = K[change, oa] - K[change, ob]
         fhi = K[j, oa] - K[j, ob]
         x0 = self._hermite_guess(lo, hi, flo, fhi, dK[change, oa] - dK[change, ob],
                                  dK[j, oa] - dK[j, ob])
-        roots, right = [], []
+        return lo, hi, x0, oa, ob, flo, fhi, int(owner[0])
+
+    def _assemble_pieces(self, roots, right, owner0):
+        """Pieces ``(lo, hi, owner)`` from breakpoints ``roots`` and the owners right of them.
+
+        The period is cut at the breakpoints and the arc junctions; a piece's
+        owner is the right owner of the last breakpoint at or before its
+        start (cyclically).  Plain Python: about as many breakpoints as pursuers.
+        """
+        per = self._period
+        pairs = sorted(zip(np.mod(roots, per).tolist(), right.tolist()))
+        if not pairs:  # one owner all round (possible only in exotic cases)
+            pairs = [(0.0, owner0)]
+        rts = [t for t, _ in pairs]
+        cuts = sorted(set(rts).union(self._junctions.tolist()))
+        ends = cuts[1:] + [cuts[0] + per]
+        keep = [i for i in range(len(cuts)) if ends[i] > cuts[i]]
+        return (
+            np.array([cuts[i] for i in keep]),
+            np.array([ends[i] for i in keep]),
+            # bisect_right - 1 == -1 wraps to the last breakpoint
+            np.array([pairs[bisect.bisect_right(rts, cuts[i]) - 1][1] for i in keep], dtype=int),
+        )
+
+    @staticmethod
+    def _no_sliver(Kx, oa, ob):
+        """True where no third pursuer beats both ``oa`` and ``ob`` in ``Kx`` (K, N), and the winner.
+
+        ``Kx`` is evaluated near (within ``ROOT_STEP_TOL`` of) the root, so
+        the better of ``oa`` and ``ob`` is the reference, not ``oa``.
+        """
+        best = np.argmax(Kx, axis=1)
+        idx = np.arange(best.size)
+        kab = np.maximum(Kx[idx, oa], Kx[idx, ob])
+        return Kx[idx, best] <= kab + 1e-12 * np.abs(kab), best
+
+    def _compute_pieces(self, brackets=None):
+        """Pieces ``(lo, hi, owner)`` covering one period, split at arc junctions."""
+        lo, hi, x0, oa, ob, flo, fhi, owner0 = self._brackets() if brackets is None else brackets
+        roots, right = [np.empty(0)], [np.empty(0, dtype=int)]
         # refine; if a third pursuer beats both near a root it owns a sliver: split the bracket
         for _ in range(8):
             if lo.size == 0:
                 break
             x, xs, Kx = self._breakpoints(lo, hi, oa, ob, flo, fhi, x0)
             x0 = None
-            best = np.argmax(Kx, axis=1)
-            idx = np.arange(x.size)
-            # compare with the better of a, b: xs is only within ROOT_STEP_TOL of the root
-            kab = np.maximum(Kx[idx, oa], Kx[idx, ob])
-            ok = Kx[idx, best] <= kab + 1e-12 * np.abs(kab)
+            ok, best = self._no_sliver(Kx, oa, ob)
             if ok.all():
                 roots.append(x)
                 right.append(ob)
@@ -486,22 +536,7 @@ class Cell2D:
             j = np.arange(c.size)
             flo = np.concatenate([Ke[j, oa[: c.size]] - Ke[j, c], Kx[bad, c] - Kx[bad, ob[c.size:]]])
             fhi = np.concatenate([fx, Ke[j + c.size, c] - Ke[j + c.size, ob[c.size:]]])
-        # plain Python from here: about as many breakpoints as pursuers
-        pairs = sorted(zip(np.mod(np.concatenate(roots), per).tolist(),
-                           np.concatenate(right).tolist())) if roots else []
-        if not pairs:  # one owner all round (possible only in exotic cases)
-            pairs = [(0.0, int(owner[0]))]
-        rts = [t for t, _ in pairs]
-        # cut points: breakpoints and junctions; a piece's owner is the right owner
-        # of the last breakpoint at or before its start (cyclically: index -1)
-        cuts = sorted(set(rts).union(self._junctions.tolist()))
-        ends = cuts[1:] + [cuts[0] + per]
-        keep = [i for i in range(len(cuts)) if ends[i] > cuts[i]]
-        self._pieces = (
-            np.array([cuts[i] for i in keep]),
-            np.array([ends[i] for i in keep]),
-            np.array([pairs[bisect.bisect_right(rts, cuts[i]) - 1][1] for i in keep], dtype=int),
-        )
+        self._pieces = self._assemble_pieces(np.concatenate(roots), np.concatenate(right), owner0)
 
     @property
     def pieces(self):
@@ -527,16 +562,23 @@ class Cell2D:
 
     # ------------------------------------------------------------------
     # quadrature
-    def _eval_nodes(self, sub_lo, width, sub_owner):
+    def _eval_nodes(self, sub_lo, width, sub_owner, extra_T=None, extra_owner=None):
         """Boundary geometry at the Gauss nodes of sub-intervals, flat arrays (S * G,).
 
         Also the Green integrand ``(q - mu) x q'`` (key ``green``), which both
-        the area and the adaptive accuracy check use.
+        the area and the adaptive accuracy check use.  ``extra_T``,
+        ``extra_owner`` (e,): further points evaluated in the same pass,
+        appended after the Gauss nodes with zero weight.
         """
         x01, w01 = _gauss01(self._gauss)
         T = (sub_lo[:, None] + x01 * width[:, None]).ravel()
-        a, da, n, dn = self._frames(T)
+        W = (w01 * width[:, None]).ravel()
         owner = sub_owner.repeat(self._gauss)
+        if extra_T is not None:
+            T = np.concatenate([T, extra_T])
+            W = np.concatenate([W, np.zeros(extra_T.size)])
+            owner = np.concatenate([owner, extra_owner])
+        a, da, n, dn = self._frames(T)
         p = self._P_c[owner]
         dc = np.conj(p - a)
         D = (dc * n).real
@@ -546,8 +588,88 @@ class Cell2D:
         q = a + r * n
         dq = da + dr * n + r * dn
         green = (np.conj(q - self._mu_c) * dq).imag
-        return dict(T=T, W=(w01 * width[:, None]).ravel(), owner=owner, a=a, da=da,
-                    n=n, dn=dn, p=p, D=D, r=r, q=q, dq=dq, green=green)
+        return dict(T=T, W=W, owner=owner, a=a, da=da, n=n, dn=dn, p=p, D=D, r=r, q=q,
+                    dq=dq, green=green)
+
+    def _split_pieces(self, pieces):
+        """Split pieces into sub-intervals of at most ``period / subintervals``.
+
+        Returns ``sub_lo``, ``width`` (float) and ``sub_owner`` (int) arrays (S,).
+        Plain Python: a few pieces, a dozen or two sub-intervals.
+        """
+        lo, hi, own = pieces
+        hmax = self._period / self._subintervals
+        sub_lo, width, sub_owner = [], [], []
+        for start, stop, o in zip(lo.tolist(), hi.tolist(), own.tolist()):
+            m = max(math.ceil((stop - start) / hmax), 1)
+            w = (stop - start) / m
+            sub_lo += [start + j * w for j in range(m)]
+            width += [w] * m
+            sub_owner += [o] * m
+        return np.array(sub_lo), np.array(width), np.array(sub_owner, dtype=int)
+
+    def _fused_nodes(self):
+        """Breakpoints and quadrature nodes from one evaluation (smooth arc only), or None.
+
+        The quadrature nodes are laid out with the Hermite guesses ``x0`` as
+        breakpoints, and the same evaluation also gives ``kappa`` at ``x0``,
+        hence one Newton step ``delta``.  When every step meets
+        ``ROOT_STEP_TOL`` (so ``x0 + delta`` is the root up to ``~delta^2``)
+        and no third pursuer beats the pair at ``x0`` (the sliver check of
+        :meth:`_compute_pieces`), the roots are ``x0 + delta`` and the
+        quadrature is corrected to first order: the integral over
+        ``[x0, x0 + delta]`` belongs to the left owner ``a``, not the right
+        owner ``b``, which adds ``delta (g_a(x0) - g_b(x0))`` to any
+        integrand ``g``, i.e. two extra nodes with weights ``+-delta``.  The
+        remaining error is ``O(delta^2)``, as for the Newton root itself.
+        Otherwise returns None and the caller refines the roots in full.
+        Needs a smooth periodic arc (``T = 0`` is no kink): full-rank or
+        zero ``Sigma``.
+
+        Returns
+        -------
+        nodes : dict or None
+            Node data of the Gauss nodes followed by the ``2K`` correction
+            nodes (their weights set).
+        n_gauss : int
+            Number of Gauss nodes (the leading entries of ``nodes``).
+        sub : tuple
+            The sub-intervals ``(sub_lo, width, sub_owner)`` of the Gauss nodes.
+        brackets : tuple
+            The output of :meth:`_brackets` (for the fallback).
+        """
+        brackets = self._brackets()
+        lo, hi, x0, oa, ob, _, _, owner0 = brackets
+        if self._rank1 or lo.size == 0:
+            return None, 0, None, brackets
+        pieces0 = self._assemble_pieces(x0, ob, owner0)
+        sub = self._split_pieces(pieces0)
+        nd = self._eval_nodes(*sub, extra_T=np.concatenate([x0, x0]),
+                              extra_owner=np.concatenate([oa, ob]))
+        nb = x0.size
+        M = nd["T"].size - 2 * nb
+        # kappa of every pursuer at x0, from the frames already evaluated
+        Kx, dKx = self._kappa_of_frames(nd["a"][M:M + nb], nd["da"][M:M + nb],
+                                        nd["n"][M:M + nb], nd["dn"][M:M + nb], deriv=True)
+        idx = np.arange(nb)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            delta = -(Kx[idx, oa] - Kx[idx, ob]) / (dKx[idx, oa] - dKx[idx, ob])
+        x1 = x0 + delta
+        ok = bool(
+            (np.abs(delta) <= ROOT_STEP_TOL).all()  # False for NaN
+            and ((x1 >= lo) & (x1 <= hi)).all()
+            and self._no_sliver(Kx, oa, ob)[0].all()
+        )
+        if not ok:
+            return None, 0, None, brackets
+        pieces = self._assemble_pieces(x1, ob, owner0)
+        # the same owners in the same order: x0 -> x1 moved no breakpoint past another
+        if pieces[2].tolist() != pieces0[2].tolist():
+            return None, 0, None, brackets
+        self._pieces = pieces
+        nd["W"][M:M + nb] = delta
+        nd["W"][M + nb:] = -delta
+        return nd, M, sub, brackets
 
     def _node_data(self):
         """Quadrature nodes and the boundary geometry there (cached), flat arrays (m,).
@@ -560,25 +682,24 @@ class Cell2D:
         """
         if self._nodes is not None:
             return self._nodes
-        lo, hi, own = self.pieces
-        hmax = self._period / self._subintervals
-        # plain Python: a few pieces, a dozen or two sub-intervals
-        sub_lo, width, sub_owner = [], [], []
-        for start, stop, o in zip(lo.tolist(), hi.tolist(), own.tolist()):
-            m = max(math.ceil((stop - start) / hmax), 1)
-            w = (stop - start) / m
-            sub_lo += [start + j * w for j in range(m)]
-            width += [w] * m
-            sub_owner += [o] * m
-        sub_lo, width, sub_owner = np.array(sub_lo), np.array(width), np.array(sub_owner, dtype=int)
+        self._require_bounded()
+        todo = None
+        if self._pieces is None:
+            todo, n_gauss, sub, brackets = self._fused_nodes()
+            if todo is None:
+                self._compute_pieces(brackets)
+        if todo is None:
+            sub = self._split_pieces(self._pieces)
+            todo = self._eval_nodes(*sub)
+            n_gauss = todo["T"].size
+        sub_lo, width, sub_owner = sub
         G = self._gauss
         tail = _legendre_tail(G)
         done = []
-        todo = self._eval_nodes(sub_lo, width, sub_owner)
         # (tail error of a sub-interval) > QUAD_RTOL * area * width / period
         thresh = QUAD_RTOL * abs(0.5 * np.dot(todo["W"], todo["green"])) / self._period
         for level in range(_MAX_REFINE + 1):
-            f = todo["green"].reshape(-1, G)
+            f = todo["green"][:n_gauss].reshape(-1, G)
             # Legendre coefficients decay like c_k ~ c_0 rho^k and the Gauss rule
             # is exact to degree 2G - 1, so its error is ~ c_0 rho^(2G) ~ c_tail^2 / c_0
             # (times the width, which cancels against the threshold's)
@@ -589,13 +710,16 @@ class Cell2D:
             if level == _MAX_REFINE or not bad.any():
                 done.append(todo)
                 break
-            keep = np.repeat(~bad, G)
+            # keep the good sub-intervals (and any nodes after the Gauss nodes)
+            keep = np.ones(todo["T"].size, dtype=bool)
+            keep[:n_gauss] = np.repeat(~bad, G)
             done.append({key: val[keep] for key, val in todo.items()})
             half = 0.5 * width[bad]
             sub_lo = np.concatenate([sub_lo[bad], sub_lo[bad] + half])
             width = np.concatenate([half, half])
             sub_owner = np.concatenate([sub_owner[bad], sub_owner[bad]])
             todo = self._eval_nodes(sub_lo, width, sub_owner)
+            n_gauss = todo["T"].size
         if len(done) == 1:
             self._nodes = done[0]
         else:

@@ -89,6 +89,8 @@ class PursuitConfig:
     def __post_init__(self):
         if not (isinstance(self.substeps, int) and self.substeps >= 1):
             raise ValueError(f"substeps must be an integer >= 1, got {self.substeps!r}")
+        if not (isinstance(self.max_steps, int) and self.max_steps >= 1):
+            raise ValueError(f"max_steps must be an integer >= 1, got {self.max_steps!r}")
         if self.filter not in FILTERS:
             raise ValueError(f"filter must be one of {FILTERS}, got {self.filter!r}")
         if self.policy not in POLICIES:
@@ -188,7 +190,7 @@ class EpisodeResult:
     @property
     def max_area_increase(self):
         """Largest relative ``A_E`` growth from one pursuer move (Theorem 1 check)."""
-        a = self.area_increase[np.isfinite(self.area_increase)]
+        a = self.area_increase[~np.isnan(self.area_increase)]  # inf (a move that unbounds the cell) counts
         return float(a.max()) if a.size else float("nan")
 
     def estimate(self, j):
@@ -304,7 +306,9 @@ def simulate(scenario, strategy, config=None, rng=None, meta=None):
     h = cfg.dt / cfg.substeps
     U, S, inside = pursuer_velocities(policy, filt.estimate, P)
     record(S.area if S is not None else np.inf)
-    for step in range(1, cfg.max_steps + 1):
+    if np.min(np.linalg.norm(P - e, axis=1)) <= cfg.capture_radius:
+        captured, capture_time = True, 0.0  # the scenario starts captured
+    for step in range(1, 0 if captured else cfg.max_steps + 1):
         growth = []
         for sub in range(1, cfg.substeps + 1):  # control between two measurements
             if sub > 1:
@@ -317,7 +321,7 @@ def simulate(scenario, strategy, config=None, rng=None, meta=None):
             if np.min(np.linalg.norm(P - e, axis=1)) <= cfg.capture_radius:
                 captured, capture_time = True, (step - 1) * cfg.dt + sub * h
                 break
-        increases.append(float(np.nanmax(growth)) if np.any(np.isfinite(growth)) else float("nan"))
+        increases.append(float(np.nanmax(growth)) if np.any(~np.isnan(growth)) else float("nan"))
         predicted = _predicted_for_bounds(filt.estimate, reach)
         measurements = cfg.sensing.measure(e, P, predicted, rng)
         if fused:
@@ -335,8 +339,11 @@ def simulate(scenario, strategy, config=None, rng=None, meta=None):
     labels.update(meta or {})
     arrays = {k: np.array(v) for k, v in rec.items()}
     n = len(arrays["area"])
+    t = np.arange(n) * cfg.dt
+    if captured:
+        t[-1] = capture_time  # the last record holds the state at capture (mid-interval with substeps)
     return EpisodeResult(
-        t=np.arange(n) * cfg.dt,
+        t=t,
         area_increase=np.array(increases, dtype=float),
         captured=captured,
         capture_time=capture_time,

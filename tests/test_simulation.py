@@ -71,7 +71,10 @@ def check_records(r, scenario, cfg):
         assert getattr(r, k).shape == (T + 1,), k
     assert r.area_increase.shape == (T,)
     assert r.inside.dtype == bool
-    np.testing.assert_allclose(r.t, np.arange(T + 1) * cfg.dt, rtol=1e-12)
+    # records every dt; a capture mid-interval (substeps) is recorded at its own time
+    np.testing.assert_allclose(r.t[:-1], np.arange(T) * cfg.dt, rtol=1e-12)
+    last = r.capture_time if r.captured else T * cfg.dt
+    assert r.t[-1] == pytest.approx(last, abs=1e-12)
     assert 1 <= T <= cfg.max_steps
     # initial state is the scenario
     np.testing.assert_array_equal(r.evader[0], scenario.evader)
@@ -167,7 +170,6 @@ def test_capture_radius_boundary_case(start, expected):
 def test_capture_at_time_zero():
     """A scenario that starts captured: reported at t = 0 (or rejected), not one step later.
 
-    Fails at the time of writing: the first check is after step 1 (see the report).
     """
     e = np.zeros(2)
     P = np.array([[4.0, 0.0], [0.0, 20.0], [-20.0, 0.0], [0.0, -20.0]])
@@ -305,8 +307,6 @@ def test_theorem1_with_control_substeps():
 def test_substep_capture_time_matches_the_record():
     """With substeps the episode stops mid-interval: the last record's time must be the capture time.
 
-    Fails at the time of writing: ``t`` is ``arange(n) * dt`` although the last
-    record holds the positions at ``capture_time`` (see the report).
     """
     cfg = PursuitConfig(dt=1.0, substeps=10, max_steps=40)
     r = simulate(SCENARIOS_2D[0], "area_max", cfg, rng=0)
@@ -324,7 +324,6 @@ def test_substeps_validation(substeps):
 def test_max_area_increase_keeps_unbounded_steps():
     """``area_increase = inf`` (the move unbounded the cell) is the worst Theorem 1 violation.
 
-    Fails at the time of writing: ``max_area_increase`` drops non-finite entries (see the report).
     """
     r = simulate(SCENARIOS_2D[0], "stationary", PursuitConfig(max_steps=3), rng=0)
     r.area_increase[:] = [-0.1, np.inf, np.nan]
@@ -334,8 +333,6 @@ def test_max_area_increase_keeps_unbounded_steps():
 def test_unbounding_move_is_recorded_as_inf(monkeypatch):
     """A pursuer move that unbounds the cell (``_area_increase -> inf``) must reach ``area_increase``.
 
-    Fails at the time of writing: the per-interval aggregation keeps only
-    intervals with a *finite* entry and turns ``[inf]`` into nan (see the report).
     """
     import pursuit.simulation as sim
 
