@@ -52,10 +52,16 @@ Lemma 1 both equal ``-\\sum_i dA/dp_i``.
 
 Numerics: the boundedness certificate checks the finitely many parameters
 where some ``D_i`` changes sign (closed form).  Ownership changes are
-bracketed by a scan of ``SCAN_POINTS`` parameter values and refined by a
-vectorised, bracket-safeguarded Newton iteration on ``kappa_a - kappa_b``
-with analytic derivatives, so every piece is exact up to round-off (a
-sliver owned by a third pursuer at a root is detected and split off).  Each
+bracketed by a scan of ``SCAN_POINTS`` parameter values (evaluated in
+the same pass as the certificate, with ``kappa'``), started from the root of
+the cubic Hermite interpolant of the scan and refined by a vectorised,
+bracket-safeguarded Newton iteration on ``kappa_a - kappa_b`` with analytic
+derivatives, so every piece is exact up to round-off (a sliver owned by a
+third pursuer at a root is detected and split off).  When the area or flux
+is asked for first (the simulation's path), the one Newton step the Hermite
+guess needs shares its evaluation with the quadrature nodes, which are then
+corrected to first order in the step (see :meth:`Cell2D._fused_nodes`); so a
+typical cell costs two boundary evaluations.  Each
 piece is split into sub-intervals no longer than ``L / MIN_SUBINTERVALS``
 and integrated by Gauss-Legendre with ``GAUSS_NODES`` nodes; sub-intervals
 whose Legendre tail is large (sharp peaks of ``r`` in nearly unbounded

@@ -40,6 +40,8 @@ __all__ = [
 METHODS = ("sdp", "volume", "trace")
 #: An almost-solved SDP is accepted when within this relative volume of the closed form.
 _ALMOST_RTOL = 1e-6
+#: A set this much thinner than the base moves the intersection SDP to a better-scaled frame.
+_THIN_SWITCH = 1e3
 
 
 class Measurement(NamedTuple):
@@ -263,13 +265,28 @@ def minkowski_sum(E1, E2, *more, method="sdp"):
     return _sdp_outer_image(T, t, constraints, fallback)
 
 
-def _intersection_sdp(base, quads, fallback):
+def _intersection_sdp(base, cons, fallback):
+    """The intersection SDP, in the base set's own coordinates ``x = c + L u``.
+
+    When another set is much thinner than the base (a pulled-back factor with
+    a singular value above ``_THIN_SWITCH``) the SDP is posed instead in the
+    frame of the closed-form answer, where every set has moderate scale:
+    interior-point solvers stall on data spanning many orders of magnitude.
+    """
     L = _frame_of(base)
     if L.shape[1] == 0:
         return fallback()  # a point: the closed form decides membership exactly
     m = L.shape[1]
-    constraints = [Constraint(np.eye(m), np.zeros(m))] + [c.pullback(L, base.center) for c in quads]
-    return _sdp_outer_image(L, base.center, constraints, fallback)
+    pulled = [c.pullback(L, base.center) for c in cons]
+    if max(np.linalg.norm(c.H, 2) for c in pulled) <= _THIN_SWITCH:
+        constraints = [Constraint(np.eye(m), np.zeros(m))] + pulled
+        return _sdp_outer_image(L, base.center, constraints, fallback)
+    R = fallback()  # raises EmptyIntersectionError for disjoint sets
+    LR = _frame_of(R)
+    if LR.shape[1] == 0:
+        return R
+    constraints = [c.pullback(LR, R.center) for c in (Constraint.from_ellipsoid(base), *cons)]
+    return _sdp_outer_image(LR, R.center, constraints, lambda: R)
 
 
 def intersection(E1, E2, *more, method="sdp"):

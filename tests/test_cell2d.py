@@ -359,3 +359,32 @@ def test_inputs_are_read_only_and_kept():
     assert S.estimate is E
     with pytest.raises(ValueError):
         S.pursuers[0, 0] = 1.0
+
+
+# ---------------------------------------------------------------------------
+# fast path: breakpoints and quadrature from one evaluation
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_fused_breakpoints_match_full_newton(seed):
+    # area/flux first (one evaluation gives the Newton step and the nodes, with a
+    # first-order correction) against pieces first (Newton iterated to convergence).
+    # Well-surrounded estimates: in nearly unbounded cells the default quadrature
+    # is itself inaccurate and sensitive to the node placement.
+    rng = np.random.default_rng(200 + seed)
+    n = 4 + seed % 4
+    mu = rng.uniform(-1, 1, 2)
+    Sig = random_shape(rng)
+    ang = rng.uniform(0, 2 * np.pi) + 2 * np.pi * np.arange(n) / n + rng.uniform(-0.2, 0.2, n)
+    P = mu + rng.uniform(2.5, 3.5, (n, 1)) * np.column_stack([np.cos(ang), np.sin(ang)])
+    fast = Cell2D(mu, Sig, P)
+    assert fast.bounded
+    F = fast.flux()
+    full = Cell2D(mu, Sig, P)
+    full.pieces  # noqa: B018 -- forces the iterated breakpoints
+    for got, want in zip(fast.pieces, full.pieces):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+    assert abs(fast.area - full.area) <= 1e-11 * full.area
+    assert np.abs(F - full.flux()).max() <= 1e-10 * np.abs(F).max()
+    fine = Cell2D(mu, Sig, P, gauss_nodes=32, subintervals=400)
+    assert abs(fast.area - fine.area) <= 1e-8 * fine.area
