@@ -100,7 +100,7 @@ _ROOT_MAX_ITER = 60
 #: Threshold on the (very conservative) Legendre-tail error estimate of a sub-interval,
 #: relative to the area; observed errors are ~1e-10 at the default.
 QUAD_RTOL = 1e-3
-_MAX_REFINE = 8
+_MAX_REFINE = 16
 
 
 @functools.lru_cache(maxsize=16)

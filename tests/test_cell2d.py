@@ -388,3 +388,20 @@ def test_fused_breakpoints_match_full_newton(seed):
     assert np.abs(F - full.flux()).max() <= 1e-10 * np.abs(F).max()
     fine = Cell2D(mu, Sig, P, gauss_nodes=32, subintervals=400)
     assert abs(fast.area - fine.area) <= 1e-8 * fine.area
+
+
+#: nearly unbounded cells: quadrature vs a dense boundary polygon
+NEAR_UNBOUNDED_RTOL = 1e-4
+
+
+def test_nearly_unbounded_cell_area_is_resolved():
+    """A 3-pursuer cell with a very long spike: adaptive refinement must reach it.
+
+    The reference is the shoelace area of a dense polygon through boundary
+    points (no quadrature involved); 8 refinement levels used to be 2.3 % off.
+    """
+    E, P, S = random_bounded_config(np.random.default_rng(200), n_pursuers=3)
+    q, _ = S.boundary(4_000_000)  # the spike reaches ~1e4 away: dense enough for 1e-4
+    x, y = q[:, 0], q[:, 1]
+    poly = 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+    assert S.area == pytest.approx(poly, rel=NEAR_UNBOUNDED_RTOL)
