@@ -257,6 +257,95 @@ def _cross(x, y):
 
 
 # ----------------------------------------------------------------------
+# curved (isoparametric) triangles
+def _p2_basis(lam):
+    """Quadratic Lagrange basis on the reference triangle and its derivatives.
+
+    Parameters
+    ----------
+    lam : ndarray, shape (Q, 3)
+        Barycentric points ``(1 - s - t, s, t)``.
+
+    Returns
+    -------
+    N, Ns, Nt : ndarray, shape (Q, 6)
+        Values and ``d/ds``, ``d/dt`` of the shape functions of the nodes
+        ``0, 1, 2`` (corners) and ``01, 12, 20`` (edge midpoints):
+        ``l_i (2 l_i - 1)`` and ``4 l_i l_j``.
+    """
+    l0, l1, l2 = lam.T
+    N = np.column_stack([l0 * (2 * l0 - 1), l1 * (2 * l1 - 1), l2 * (2 * l2 - 1),
+                         4 * l0 * l1, 4 * l1 * l2, 4 * l2 * l0])
+    z = np.zeros_like(l0)
+    Ns = np.column_stack([1 - 4 * l0, 4 * l1 - 1, z, 4 * (l0 - l1), 4 * l2, -4 * l2])
+    Nt = np.column_stack([1 - 4 * l0, z, 4 * l2 - 1, -4 * l1, 4 * l1, 4 * (l0 - l2)])
+    return N, Ns, Nt
+
+
+def _dunavant4():
+    """Symmetric 6-point rule on the triangle, exact for degree 4 (Dunavant 1985).
+
+    Returns barycentric points (6, 3) and weights (6,) summing to one.
+    """
+    pts, wts = [], []
+    for a, w in ((0.445948490915965, 0.223381589678011), (0.091576213509771, 0.109951743655322)):
+        for k in range(3):
+            p = np.full(3, a)
+            p[k] = 1.0 - 2.0 * a
+            pts.append(p)
+            wts.append(w)
+    return np.array(pts), np.array(wts)
+
+
+_QUAD_LAM, _QUAD_W = _dunavant4()
+_P2_N, _P2_NS, _P2_NT = _p2_basis(_QUAD_LAM)
+
+
+def _element_quadrature(data, elems):
+    """Quadrature points of the surface elements, for the volume and the flux.
+
+    Parameters
+    ----------
+    data : dict
+        Node arrays ``q``, ``a``, ``n`` of shape (V, 3) (exact cell data).
+    elems : ndarray of int, shape (T, 3) or (T, 6)
+        Flat triangles (corners) or quadratic ones (corners, then the
+        midpoints of the sides 01, 12, 20).
+
+    Returns
+    -------
+    dict
+        ``x``, ``a``, ``n`` and ``J`` of shape (T, Q, 3): the surface point,
+        the closest point of ``E`` and its unit normal, and the weighted area
+        vector ``J = w_k nu dS`` of each quadrature point, so that
+        ``int f nu dS ~= sum_k f(x_k) J_k`` per element.
+
+    Notes
+    -----
+    Flat triangles use their three corners (weights 1/3) with the exact
+    nodal data: the mesh of the original method.  Quadratic triangles
+    ``x(s, t) = sum_k N_k(s, t) X_k`` use the 6-point degree-4 rule with
+    ``J = w x_s x x_t / 2``, and ``a`` interpolated like ``x`` and
+    ``n = (x - a)/|x - a|``.  For ``Sigma = 0`` every piece is planar,
+    ``x . nu`` is constant on it and the flux integrands are linear in
+    ``x`` (with ``a = 0``, ``n = x/|x|``), so the degree-4 rule integrates
+    ``x . (x_s x x_t)`` (degree 4) and the fluxes (degree 3) exactly.
+    """
+    X = data["q"][elems]                                   # (T, k, 3)
+    if elems.shape[1] == 3:
+        A = 0.5 * _cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]) / 3.0
+        return {"x": X, "a": data["a"][elems], "n": data["n"][elems],
+                "J": np.broadcast_to(A[:, None, :], X.shape)}
+    x = _P2_N @ X                                          # (T, Q, 3)
+    xs, xt = _P2_NS @ X, _P2_NT @ X
+    T, Q = x.shape[:2]
+    J = _cross(xs.reshape(-1, 3), xt.reshape(-1, 3)).reshape(T, Q, 3)
+    J *= 0.5 * _QUAD_W[None, :, None]
+    a = _P2_N @ data["a"][elems]
+    return {"x": x, "a": a, "n": _unit(x - a), "J": J}
+
+
+# ----------------------------------------------------------------------
 class Cell3D:
     """Uncertainty-aware safe-reachable cell of an ellipsoid in 3-D.
 
@@ -271,6 +360,11 @@ class Cell3D:
         Pursuer positions, all outside the ellipsoid.
     level : int, optional
         Icosphere level of the surface mesh (default :data:`DEFAULT_LEVEL`).
+    order : {1, 2}, optional
+        1: flat triangles (volume error ``O(h^2)``).  2: quadratic triangles
+        through the exactly mapped edge midpoints, 6-point degree-4 rule
+        (volume ~4x more accurate at ``level - 1`` for the same cost, exact
+        for ``Sigma = 0``; the flux is limited by the linear crease cut).
 
     Attributes
     ----------
@@ -290,11 +384,14 @@ class Cell3D:
     mesh width ``h``: about ``1e-3`` relative at level 4.
     """
 
-    def __init__(self, center, shape, pursuers, level=None):
+    def __init__(self, center, shape, pursuers, level=None, order=1):
         self.center = np.array(center, dtype=float)
         self.shape = np.array(shape, dtype=float)
         self.pursuers = np.array(pursuers, dtype=float)
         self.level = DEFAULT_LEVEL if level is None else int(level)
+        self.order = int(order)
+        if self.order not in (1, 2):
+            raise ValueError(f"order must be 1 (flat) or 2 (quadratic triangles), got {order!r}")
         w, V = np.linalg.eigh(0.5 * (self.shape + self.shape.T))
         wmax = max(float(w[-1]), 0.0)
         self._w = np.where(w <= RANK_RTOL * wmax, 0.0, w)
@@ -353,17 +450,29 @@ class Cell3D:
         triangles agree and the surface is closed.  The cut vertices are
         then mapped exactly, ``q = a + n / max_i kappa_i``; for ``Sigma = 0``
         the ``kappa_i`` are linear in ``u`` and the cut is exact.
+
+        With ``order = 2`` every triangle also gets its three edge midpoints
+        (midpoints in ``u``, mapped exactly) as nodes of a quadratic
+        triangle.  For the icosphere triangles these are the vertices of the
+        next level, evaluated in one batch; the fan triangles get their own.
+        An edge's midpoint depends only on its end points, so the curved
+        surface is closed too.  The volume is ``(1/3) oint q . nu dS``
+        integrated exactly (see :func:`_element_quadrature`).
         """
-        U0, tris, _, _ = icosphere(self.level)
+        U0, tris, _, tri_edges = icosphere(self.level)
         nv = len(U0)
-        base = self._evaluate(U0)
+        quadratic = self.order == 2
+        # the vertices of level + 1 are those of level followed by the edge midpoints
+        base = self._evaluate(icosphere(self.level + 1)[0] if quadratic else U0)
         own, kap = base["owner"], base["kappa"]
         o = own[tris]
         pure = (o[:, 0] == o[:, 1]) & (o[:, 1] == o[:, 2])
-        out_t, out_o = [tris[pure]], [o[pure, 0]]
+        pure_e = tris[pure]
+        if quadratic:  # node order: corners 0, 1, 2, then midpoints of 01, 12, 20
+            pure_e = np.column_stack([pure_e, nv + tri_edges[pure]])
+        out_e, out_o = [pure_e], [o[pure, 0]]
 
-        mixed = np.flatnonzero(~pure)
-        Tm = tris[mixed]
+        Tm = tris[~pure]
         K = kap[Tm]                                   # (M, 3 corners, N)
         N = K.shape[2]
         polys, owners = [], []
@@ -381,9 +490,11 @@ class Cell3D:
             polys.append((idx[keep], lam[keep], cnt[keep]))
             owners.append(c)
 
-        # fan triangulation; corners that are original vertices keep their index
-        new_lam, new_tri, tri_rows, fan_t, fan_o = [], [], [], [], []
-        offset = nv
+        # fan triangulation; corners that are original vertices keep their index.
+        # New nodes are collected as barycentric points of their parent triangle
+        # and evaluated in one batch at the end.
+        new_lam, new_rows = [], []
+        offset = len(own)
         for (idx, lam, cnt), c in zip(polys, owners):
             M, L = lam.shape[:2]
             is_corner = np.isclose(lam.max(axis=2), 1.0, rtol=0.0, atol=0.0)
@@ -394,24 +505,47 @@ class Cell3D:
             vid[fresh] = offset + np.arange(np.count_nonzero(fresh))
             offset += np.count_nonzero(fresh)
             new_lam.append(lam[fresh])
-            tri_rows.append(np.repeat(idx, np.count_nonzero(fresh, axis=1)))
+            new_rows.append(np.repeat(idx, np.count_nonzero(fresh, axis=1)))
+            if quadratic:
+                # midpoints of the polygon sides (j, j+1) and of the fan diagonals (0, k)
+                ar = np.arange(L)
+                nxt = np.where(ar[None, :] + 1 < cnt[:, None], ar[None, :] + 1, 0)
+                side_ok = valid
+                diag_ok = (ar[None, :] >= 2) & (ar[None, :] <= cnt[:, None] - 2)
+                r2 = np.arange(M)[:, None]
+                side_id = np.full((M, L), -1)
+                diag_id = np.full((M, L), -1)
+                ns, nd = np.count_nonzero(side_ok), np.count_nonzero(diag_ok)
+                side_id[side_ok] = offset + np.arange(ns)
+                diag_id[diag_ok] = offset + ns + np.arange(nd)
+                offset += ns + nd
+                new_lam += [0.5 * (lam + lam[r2, nxt])[side_ok],
+                            0.5 * (lam[:, :1] + lam)[diag_ok]]
+                new_rows += [np.broadcast_to(idx[:, None], (M, L))[side_ok],
+                             np.broadcast_to(idx[:, None], (M, L))[diag_ok]]
             for k in range(1, L - 1):
                 ok = k + 1 < cnt
-                fan_t.append(np.column_stack([vid[ok, 0], vid[ok, k], vid[ok, k + 1]]))
-                fan_o.append(np.full(np.count_nonzero(ok), c))
+                cols = [vid[ok, 0], vid[ok, k], vid[ok, k + 1]]
+                if quadratic:
+                    last = k + 1 == cnt[ok] - 1
+                    cols += [side_id[ok, 0] if k == 1 else diag_id[ok, k],
+                             side_id[ok, k],
+                             np.where(last, side_id[ok, k + 1], diag_id[ok, np.minimum(k + 1, L - 1)])]
+                out_e.append(np.column_stack(cols))
+                out_o.append(np.full(np.count_nonzero(ok), c))
         if new_lam:
             lam = np.concatenate(new_lam)
-            rows = np.concatenate(tri_rows)
+            rows = np.concatenate(new_rows)
             Unew = _unit(np.einsum("ms,msk->mk", lam, U0[Tm[rows]]))
         else:
             Unew = np.empty((0, 3))
         extra = self._evaluate(Unew)
         data = {key: np.concatenate([base[key], extra[key]]) for key in ("a", "n", "q", "kappa")}
-        T = np.concatenate(out_t + fan_t)
-        owner = np.concatenate(out_o + fan_o)
-        Q = data["q"][T]  # (T, 3 corners, 3)
-        volume = float(np.sum(Q[:, 0] * _cross(Q[:, 1], Q[:, 2]))) / 6.0
-        data.update(tris=T, owner=owner, volume=volume)
+        elems = np.concatenate(out_e)
+        owner = np.concatenate(out_o)
+        quad = _element_quadrature(data, elems)
+        volume = float(np.sum(quad["x"] * quad["J"])) / 3.0
+        data.update(elems=elems, owner=owner, volume=volume, **quad)
         return data
 
     # ------------------------------------------------------------------
@@ -430,45 +564,40 @@ class Cell3D:
                 f"{what} is undefined"
             )
 
-    def _corners(self, sel):
-        """Corner data of the selected mesh triangles, each as 3 arrays (m, 3)."""
+    def _quadrature(self, sel):
+        """Quadrature data of the selected elements and their owners' positions.
+
+        Returns ``x, a, n, J`` (m, Q, 3) (see :func:`_element_quadrature`)
+        and ``p`` (m, 1, 3), the owning pursuer of each element.
+        """
         m = self._mesh
-        T = m["tris"][sel]
-        own = m["owner"][sel]
-        q = [m["q"][T[:, s]] for s in range(3)]
-        a = [m["a"][T[:, s]] for s in range(3)]
-        n = [m["n"][T[:, s]] for s in range(3)]
-        A = 0.5 * _cross(q[1] - q[0], q[2] - q[0])  # nu dS of the flat triangle
-        return q, a, n, A, self._P[own]
+        return (m["x"][sel], m["a"][sel], m["n"][sel], m["J"][sel],
+                self._P[m["owner"][sel]][:, None, :])
 
     def _triangle_terms(self, sel, method):
-        """Per-triangle flux integrands of the owning pursuer, eigenframe.
+        """Per-element flux integrands of the owning pursuer, eigenframe.
 
-        The integrand is averaged over the three corners (exact for the
-        planar pieces of the point limit) and multiplied by the triangle's
-        area vector ``A = nu dS``.
+        The integrands are evaluated at the quadrature points of each element
+        and summed against the weighted area vectors ``J = w nu dS``.
 
         Returns
         -------
         F : ndarray, shape (m, 3)
-            Each triangle's contribution to ``dV/dp_owner``.
+            Each element's contribution to ``dV/dp_owner``.
         A : ndarray, shape (m, 3)
-            Its area vector.
+            Its area vector ``int nu dS``.
         """
-        q, a, n, A, p = self._corners(sel)
-        F = np.zeros_like(A)
+        x, a, n, J, p = self._quadrature(sel)
         if method == "explicit":
-            for s in range(3):
-                den = np.sum((p - a[s]) * n[s], axis=1)              # (p - a)^T n > 0
-                F += (p - q[s]) * (np.sum(n[s] * A, axis=1) / den)[:, None]
+            den = np.sum((p - a) * n, axis=2)                       # (p - a)^T n > 0
+            F = np.sum((p - x) * (np.sum(n * J, axis=2) / den)[:, :, None], axis=1)
         elif method == "implicit":
-            dS = np.linalg.norm(A, axis=1)
-            for s in range(3):
-                wv = _unit(q[s] - p)
-                F -= wv * (dS / np.linalg.norm(n[s] - wv, axis=1))[:, None]
+            wv = _unit(x - p)
+            dS = np.linalg.norm(J, axis=2)
+            F = -np.sum(wv * (dS / np.linalg.norm(n - wv, axis=2))[:, :, None], axis=1)
         else:
             raise ValueError(f"method must be 'explicit' or 'implicit', got {method!r}")
-        return F / 3.0, A
+        return F, np.sum(J, axis=1)
 
     def flux(self, method="explicit"):
         """Volume flux ``dV/dp_i`` of every pursuer.
@@ -513,13 +642,11 @@ class Cell3D:
             F, A = self._triangle_terms(slice(None), method)
             return (np.sum(A, axis=0) - np.sum(F, axis=0)) @ self._V.T
         if method == "implicit":
-            q, a, n, A, p = self._corners(slice(None))
-            dS = np.linalg.norm(A, axis=1)
-            G = np.zeros(3)
-            for s in range(3):
-                wv = _unit(q[s] - p)
-                G += np.sum(n[s] * (dS / np.linalg.norm(n[s] - wv, axis=1))[:, None], axis=0)
-            return (G / 3.0) @ self._V.T
+            x, a, n, J, p = self._quadrature(slice(None))
+            wv = _unit(x - p)
+            dS = np.linalg.norm(J, axis=2)
+            G = np.sum(n * (dS / np.linalg.norm(n - wv, axis=2))[:, :, None], axis=(0, 1))
+            return G @ self._V.T
         raise ValueError(f"method must be 'explicit' or 'implicit', got {method!r}")
 
     # ------------------------------------------------------------------
@@ -552,8 +679,14 @@ class Cell3D:
         """
         self._require_bounded("the boundary mesh")
         m = self._mesh
-        return self.center + m["q"] @ self._V.T, m["tris"].copy(), m["owner"].copy()
+        E = m["elems"]
+        if E.shape[1] == 6:  # each quadratic triangle as four flat ones through its nodes
+            E = np.concatenate([E[:, [0, 3, 5]], E[:, [1, 4, 3]], E[:, [2, 5, 4]], E[:, [3, 4, 5]]])
+            owner = np.tile(m["owner"], 4)
+        else:
+            owner = m["owner"].copy()
+        return self.center + m["q"] @ self._V.T, E, owner
 
     def __repr__(self):
         return (f"Cell3D(bounded={self.bounded}, volume={self.area:.6g}, "
-                f"pursuers={len(self._P)}, level={self.level})")
+                f"pursuers={len(self._P)}, level={self.level}, order={self.order})")

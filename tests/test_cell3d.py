@@ -336,3 +336,16 @@ def test_mesh_is_closed_and_outward(kind):
     # a closed surface has zero total area vector
     assert np.linalg.norm(A.sum(axis=0)) <= 1e-12 * np.linalg.norm(A, axis=1).sum()
     assert cell.area > Ellipsoid(mu, S).volume > 0 or kind == "disc"
+
+
+def test_quadratic_triangles_are_exact_for_a_point_and_converge():
+    """order=2 (curved triangles): Sigma = 0 stays exact, a full ellipsoid beats order=1."""
+    mu, _, P = _config(9, 8)
+    vol, faces = _voronoi(mu, P)
+    cell = Cell3D(mu, np.zeros((3, 3)), P, level=3, order=2)
+    assert cell.area == pytest.approx(vol, rel=VORONOI_EXACT_RTOL)
+    exact = _voronoi_flux(mu, P, faces)
+    np.testing.assert_allclose(cell.flux(), exact, atol=VORONOI_EXACT_RTOL * np.abs(exact).max() * 10)
+    mu, S, P = _config(4)
+    ref = Cell3D(mu, S, P, level=6, order=1).area
+    assert abs(Cell3D(mu, S, P, level=3, order=2).area - ref) < abs(Cell3D(mu, S, P, level=4).area - ref)

@@ -21,9 +21,9 @@ from conftest import exact_gauge2, random_rotation, unit_ball, unit_sphere
 CONTAINS_RTOL = 1e-9
 #: closed-form methods run this many steps
 N_STEPS_CLOSED = 10_000
-#: SDP runs this many steps (about 25 s in total for the SDP tests on 2 cores)
-N_STEPS_SDP = {2: 2000, 3: 1200}
-N_STEPS_SDP_FUSED = {2: 1000, 3: 600}
+#: the SDP methods run as many steps (about 2-4 ms a step with the fast Clarabel path)
+N_STEPS_SDP = {2: 10_000, 3: 10_000}
+N_STEPS_SDP_FUSED = {2: 10_000, 3: 10_000}
 
 
 def _system(d, rng):
@@ -116,14 +116,14 @@ def test_filter_closed_forms_fused_10000_steps(d, method):
 @pytest.mark.slow
 @pytest.mark.parametrize("d", [2, 3])
 def test_filter_sdp_long_run(d):
-    """SDP predict/update: N_STEPS_SDP steps (2000 in 2-D, 1200 in 3-D; ~12 s together)."""
+    """SDP predict/update: N_STEPS_SDP (10,000) steps, zero violations."""
     _check(d, "sdp", N_STEPS_SDP[d], fused=False)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("d", [2, 3])
 def test_filter_sdp_fused_long_run(d):
-    """SDP fused predict_update: N_STEPS_SDP_FUSED steps (1000 in 2-D, 600 in 3-D; ~6 s)."""
+    """SDP fused predict_update: N_STEPS_SDP_FUSED (10,000) steps, zero violations."""
     _check(d, "sdp", N_STEPS_SDP_FUSED[d], fused=True)
 
 
