@@ -127,7 +127,8 @@ def minkowski_pair(E1, E2, criterion="volume"):
     if t1 == 0.0:
         return Ellipsoid._trusted(c, Q2)
     p = (t1 / t2) ** 0.5 if criterion == "trace" else minkowski_parameter(Q1, Q2, criterion)
-    return guarded(c, (1.0 + 1.0 / p) * Q1 + (1.0 + p) * Q2)
+    a, b = 1.0 + 1.0 / p, 1.0 + p
+    return guarded(c, a * Q1 + b * Q2, trace=a * t1 + b * t2, fresh=True)
 
 
 # ----------------------------------------------------------------------------

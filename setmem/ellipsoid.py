@@ -31,7 +31,7 @@ ROUNDING_GUARD = 16.0
 _EPS = float(np.finfo(float).eps)
 
 
-def guarded(center, Q, basis=None):
+def guarded(center, Q, basis=None, trace=None, fresh=False):
     """An ellipsoid slightly larger than ``E(center, Q)``, robust to rounding.
 
     A shape matrix stored in floating point fixes its small eigenvalues only
@@ -40,16 +40,20 @@ def guarded(center, Q, basis=None):
     points to fall outside a computed outer bound.  Every outer bound is
     therefore returned as ``Q + delta * I`` (or ``Q + delta * basis basis^T``
     on the range of a flat one), ``delta = ROUNDING_GUARD * d * eps * tr Q``:
-    a relative change of ~1e-14 for ordinary shapes.
+    a relative change of ~1e-14 for ordinary shapes.  ``trace`` may be
+    passed when the caller knows it; ``fresh=True`` hands over newly made
+    float arrays (no copies).
     """
-    Q = np.array(Q, dtype=float)  # a private copy, modified in place
+    if not fresh:
+        Q = np.array(Q, dtype=float)  # a private copy, modified in place
+        center = np.array(center, dtype=float)
     d = Q.shape[0]
-    delta = ROUNDING_GUARD * d * _EPS * float(Q.trace())
+    delta = ROUNDING_GUARD * d * _EPS * float(Q.trace() if trace is None else trace)
     if basis is None:
         Q.flat[:: d + 1] += delta
     else:
         Q += delta * (basis @ basis.T)
-    return Ellipsoid._trusted(center, Q)
+    return Ellipsoid._trusted(center, Q, copy=False)
 
 
 def _as_vector(x, name, dim=None):
@@ -135,12 +139,15 @@ class Ellipsoid:
         self._eig = (_readonly(w), _readonly(V))
 
     @classmethod
-    def _trusted(cls, center, shape, eig=None):
-        """Build without validation: for results that are PSD by construction."""
+    def _trusted(cls, center, shape, eig=None, copy=True):
+        """Build without validation: for results that are PSD by construction.
+
+        ``copy=False`` takes ownership of fresh float arrays (no copies).
+        """
         self = object.__new__(cls)
-        c = np.array(center, dtype=float)
+        c = np.array(center, dtype=float) if copy else center
         c.flags.writeable = False
-        Q = np.array(shape, dtype=float)
+        Q = np.array(shape, dtype=float) if copy else shape
         Q += Q.T
         Q *= 0.5
         Q.flags.writeable = False

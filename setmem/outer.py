@@ -243,8 +243,8 @@ def minkowski_sum(E1, E2, *more, method="sdp"):
     sets = [E1, E2, *more]
     _check_ellipsoids(sets)
     if method != "sdp":
-        out = sets[0]
-        for E in sets[1:]:
+        out = minkowski_pair(E1, E2, method)
+        for E in more:
             out = minkowski_pair(out, E, method)
         return out
     t = sum(E.center for E in sets)
