@@ -117,6 +117,8 @@ def summarize(episodes):
         "timeouts": n - len(times),
         "containment_violations": int(sum(e.containment_violations for e in episodes)),
         "max_area_increase_between_updates": max(incs) if incs else None,
+        # share of pursuer decisions taken by the fallback (cell undefined or unbounded)
+        "fallback_fraction": float(np.mean(np.concatenate([e.fallback for e in episodes]))) if n else None,
     }
 
 

@@ -39,6 +39,10 @@ def _parser():
     r.add_argument("--dim", type=int, choices=(2, 3), default=2)
     r.add_argument("--pursuers", type=int, default=None, help="number of pursuers (default 4 in 2-D, 6 in 3-D)")
     r.add_argument("--max-steps", type=int, default=300, help="step limit of an episode (a timeout)")
+    r.add_argument(
+        "--fallback", choices=POLICIES[1:], default="point_voronoi",
+        help="what area_min pursuers do when their cell is undefined or unbounded",
+    )
     r.add_argument("--substeps", type=int, default=1, help="control steps per measurement (default 1, the paper)")
     r.add_argument("--noise-factor", type=float, default=0.1, help="noise radius per unit distance")
     r.add_argument("--noise-draw", choices=NOISE_DRAWS, default="mixed")
@@ -53,7 +57,10 @@ def _parser():
 def _table(summary):
     rows = [("area_min", s, v) for s, v in summary["strategies"].items()]
     rows += [(p, s, v) for p, g in summary["baselines"].items() for s, v in g.items()]
-    head = f"{'policy':<14}{'evader':<13}{'capture':>8}{'median t':>10}{'timeouts':>9}{'violations':>11}{'max dA/A':>11}"
+    head = (
+        f"{'policy':<14}{'evader':<13}{'capture':>8}{'median t':>10}{'timeouts':>9}{'violations':>11}"
+        f"{'max dA/A':>11}{'fallback':>9}"
+    )
     lines = [head, "-" * len(head)]
     for pol, strat, v in rows:
         med = "-" if v["median_capture_time"] is None else f"{v['median_capture_time']:.0f}"
@@ -61,7 +68,7 @@ def _table(summary):
         inc = "-" if inc is None else f"{inc:.2e}"
         lines.append(
             f"{pol:<14}{strat:<13}{v['capture_rate']:>8.0%}{med:>10}{v['timeouts']:>9}"
-            f"{v['containment_violations']:>11}{inc:>11}"
+            f"{v['containment_violations']:>11}{inc:>11}{v['fallback_fraction']:>9.1%}"
         )
     return "\n".join(lines)
 
@@ -79,6 +86,7 @@ def reproduce(args):
     config = PursuitConfig(
         max_steps=args.max_steps,
         substeps=args.substeps,
+        fallback=args.fallback,
         filter=args.filter,
         sensing=Sensing(factor=args.noise_factor, mode=args.sensing, draw=args.noise_draw),
     )

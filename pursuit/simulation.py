@@ -68,6 +68,9 @@ class PursuitConfig:
     sensing : Sensing
     policy : str
         Pursuer policy name (see :data:`POLICIES`).
+    fallback : {"point_voronoi", "pure_pursuit"}
+        What the area-minimizing pursuers do when their cell is undefined
+        (a pursuer inside the estimate) or unbounded.
     substeps : int
         Control steps per measurement interval: the pursuers (and the
         evader) re-plan every ``dt / substeps`` while the estimate is held
@@ -85,6 +88,7 @@ class PursuitConfig:
     sensing: Sensing = field(default_factory=Sensing)
     policy: str = "area_min"
     substeps: int = 1
+    fallback: str = "point_voronoi"
 
     def __post_init__(self):
         if not (isinstance(self.substeps, int) and self.substeps >= 1):
@@ -95,6 +99,8 @@ class PursuitConfig:
             raise ValueError(f"filter must be one of {FILTERS}, got {self.filter!r}")
         if self.policy not in POLICIES:
             raise ValueError(f"policy must be one of {POLICIES}, got {self.policy!r}")
+        if self.fallback not in POLICIES[1:]:
+            raise ValueError(f"fallback must be one of {POLICIES[1:]}, got {self.fallback!r}")
         for name in ("dt", "pursuer_speed", "capture_radius"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
@@ -113,8 +119,15 @@ def _cell(estimate, P, inside):
     return SafeReachableSet(estimate, Q)
 
 
-def pursuer_velocities(policy, estimate, P):
-    """Velocities of all pursuers, handling those inside the estimate (module doc).
+def pursuer_velocities(policy, estimate, P, fallback=None):
+    """Velocities of all pursuers (module doc).
+
+    The area-minimizing policy needs a bounded uncertainty-aware cell with
+    every pursuer outside the estimate.  Otherwise (a pursuer inside the
+    estimate, or the estimate not surrounded) ``fallback`` acts for all
+    pursuers: by default move-to-centroid on the estimate's centre, itself
+    falling back to pure pursuit when that cell is unbounded too.  The
+    baseline policies act on all pursuers directly.
 
     Returns
     -------
@@ -122,21 +135,16 @@ def pursuer_velocities(policy, estimate, P):
     S : SafeReachableSet or None
         The cell of the pursuers outside the estimate (None if there are none).
     inside : ndarray of bool, shape (N,)
+    used_fallback : bool
     """
     inside = estimate.contains(P, tol=1e-9)
     S = _cell(estimate, P, inside)
-    U = np.zeros_like(P)
-    v = policy.v_max
-    if np.any(inside):
-        D = estimate.center - P[inside]
-        n = np.linalg.norm(D, axis=1, keepdims=True)
-        U[inside] = np.where(n > 0, v * D / np.where(n > 0, n, 1.0), 0.0)
-    if S is not None:
-        if isinstance(policy, AreaMinimizingPolicy):
-            U[~inside] = policy.velocities(S)
-        else:
-            U[~inside] = policy(estimate, P[~inside])
-    return U, S, inside
+    if not isinstance(policy, AreaMinimizingPolicy):
+        return policy(estimate, P), S, inside, False
+    if S is not None and S.bounded and not np.any(inside):
+        return policy.velocities(S), S, inside, False
+    fallback = make_policy("point_voronoi", policy.v_max) if fallback is None else fallback
+    return fallback(estimate, P), S, inside, True
 
 
 @dataclass
@@ -155,6 +163,8 @@ class EpisodeResult:
     inside : (T+1,) bool, truth inside the estimate
     area_increase : (T,) relative growth of ``A_E`` from the pursuers' move
         alone, estimate held fixed (nan where undefined)
+    fallback : (T+1,) bool, the area-minimizing pursuers used their fallback
+        (cell undefined or unbounded) for the move from this record
     captured : bool
     capture_time : float or None
     meta : dict (strategy, policy, config, seed, scenario index)
@@ -173,10 +183,16 @@ class EpisodeResult:
     captured: bool
     capture_time: float | None
     meta: dict = field(default_factory=dict)
+    fallback: np.ndarray = None
 
     _ARRAYS = (
         "t", "evader", "pursuers", "center", "shape", "area", "min_distance", "max_eig", "inside", "area_increase",
+        "fallback",
     )  # fmt: skip
+
+    def __post_init__(self):
+        if self.fallback is None:
+            self.fallback = np.zeros(len(self.t), dtype=bool)
 
     @property
     def steps(self):
@@ -205,6 +221,7 @@ class EpisodeResult:
             "steps": self.steps,
             "containment_violations": self.containment_violations,
             "max_area_increase": self.max_area_increase,
+            "fallback_fraction": float(np.mean(self.fallback)),
             **{k: v for k, v in self.meta.items() if k != "config"},
         }
 
@@ -231,7 +248,7 @@ class EpisodeResult:
         with np.load(path, allow_pickle=False) as z:
             ct = float(z["capture_time"])
             return cls(
-                **{k: z[k] for k in cls._ARRAYS},
+                **{k: z[k] for k in cls._ARRAYS if k in z.files},
                 captured=bool(z["captured"]),
                 capture_time=None if np.isnan(ct) else ct,
                 meta=json.loads(str(z["meta"])),
@@ -239,7 +256,11 @@ class EpisodeResult:
 
     @classmethod
     def from_dict(cls, data):
-        arrays = {k: np.asarray(data[k], dtype=bool if k == "inside" else float) for k in cls._ARRAYS}
+        arrays = {
+            k: np.asarray(data[k], dtype=bool if k in ("inside", "fallback") else float)
+            for k in cls._ARRAYS
+            if k in data
+        }
         return cls(**arrays, captured=data["captured"], capture_time=data["capture_time"], meta=data["meta"])
 
     def plot(self, ax=None, snapshot=None, show_cell=True):
@@ -282,17 +303,22 @@ def simulate(scenario, strategy, config=None, rng=None, meta=None):
     rng = np.random.default_rng(rng)
     evader = make_evader(strategy, cfg.evader_speed) if isinstance(strategy, str) else strategy
     policy = make_policy(cfg.policy, cfg.pursuer_speed)
+    fallback = make_policy(cfg.fallback, cfg.pursuer_speed)
     fused = cfg.filter == "fused"
     filt = SetMembershipFilter(scenario.estimate, method="sdp" if fused else cfg.filter)
     reach = Ellipsoid.ball(np.zeros(scenario.dim), cfg.evader_speed * cfg.dt)
 
     e = np.array(scenario.evader, dtype=float)
     P = np.array(scenario.pursuers, dtype=float)
-    rec = {k: [] for k in ("evader", "pursuers", "center", "shape", "area", "min_distance", "max_eig", "inside")}
+    rec = {
+        k: []
+        for k in ("evader", "pursuers", "center", "shape", "area", "min_distance", "max_eig", "inside", "fallback")
+    }
     increases = []
 
-    def record(area):
+    def record(area, used_fallback):
         E = filt.estimate
+        rec["fallback"].append(bool(used_fallback))
         rec["evader"].append(e.copy())
         rec["pursuers"].append(P.copy())
         rec["center"].append(np.array(E.center))
@@ -304,15 +330,15 @@ def simulate(scenario, strategy, config=None, rng=None, meta=None):
 
     captured, capture_time = False, None
     h = cfg.dt / cfg.substeps
-    U, S, inside = pursuer_velocities(policy, filt.estimate, P)
-    record(S.area if S is not None else np.inf)
+    U, S, inside, fb = pursuer_velocities(policy, filt.estimate, P, fallback)
+    record(S.area if S is not None else np.inf, fb)
     if np.min(np.linalg.norm(P - e, axis=1)) <= cfg.capture_radius:
         captured, capture_time = True, 0.0  # the scenario starts captured
     for step in range(1, 0 if captured else cfg.max_steps + 1):
         growth = []
         for sub in range(1, cfg.substeps + 1):  # control between two measurements
             if sub > 1:
-                U, S, inside = pursuer_velocities(policy, filt.estimate, P)
+                U, S, inside, fb = pursuer_velocities(policy, filt.estimate, P, fallback)
             v = evader.velocity(e, P, rng)
             P_next = P + h * U
             growth.append(_area_increase(filt.estimate, S, inside, P_next))
@@ -330,10 +356,10 @@ def simulate(scenario, strategy, config=None, rng=None, meta=None):
             filt.predict(reach)
             filt.update(measurements)
         if captured:
-            record(np.nan)
+            record(np.nan, False)
             break
-        U, S, inside = pursuer_velocities(policy, filt.estimate, P)
-        record(S.area if S is not None else np.inf)
+        U, S, inside, fb = pursuer_velocities(policy, filt.estimate, P, fallback)
+        record(S.area if S is not None else np.inf, fb)
 
     labels = {"strategy": getattr(evader, "name", str(strategy)), "policy": cfg.policy, "filter": cfg.filter}
     labels.update(meta or {})
