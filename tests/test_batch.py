@@ -93,6 +93,7 @@ def expected_summary(episodes, cfg):
         "timeouts": sum(1 for e, c in zip(episodes, captured) if not c and e.steps == cfg.max_steps),
         "containment_violations": int(sum(np.sum(~e.inside) for e in episodes)),
         "max_area_increase_between_updates": float(np.max(incs)) if incs.size else None,
+        "fallback_fraction": float(sum(np.sum(e.fallback) for e in episodes) / sum(len(e.fallback) for e in episodes)),
     }
 
 

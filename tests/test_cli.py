@@ -19,6 +19,7 @@ STAT_KEYS = {
     "timeouts",
     "containment_violations",
     "max_area_increase_between_updates",
+    "fallback_fraction",
 }
 MAGIC = {"png": b"\x89PNG\r\n\x1a\n", "gif": b"GIF8"}
 #: wall-clock limit of the subprocess (generous: the run takes a few seconds)

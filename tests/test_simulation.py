@@ -363,3 +363,21 @@ def test_config_validation(kw):
 def test_unknown_strategy():
     with pytest.raises(ValueError):
         simulate(SCENARIOS_2D[0], "teleport", PursuitConfig(max_steps=2))
+
+
+def test_area_min_falls_back_when_a_pursuer_is_inside_the_estimate():
+    """A pursuer inside the estimate leaves the uncertainty-aware cell undefined:
+    the area-minimizing pursuers then move to the centroids of mu's Voronoi cell."""
+    from pursuit.policy import PointVoronoiPolicy
+    from pursuit.simulation import make_policy, pursuer_velocities
+
+    E = Ellipsoid([0.0, 0.0], [[9.0, 0.0], [0.0, 4.0]])
+    P = np.array([[2.0, 0.5], [10.0, 0.0], [-8.0, 8.0], [-8.0, -8.0]])  # pursuer 0 is inside
+    U, S, inside, used = pursuer_velocities(make_policy("area_min"), E, P)
+    assert inside.tolist() == [True, False, False, False] and used
+    np.testing.assert_allclose(U, PointVoronoiPolicy(1.0)(E, P), atol=1e-12)
+    # all outside and surrounded: the paper's policy, no fallback
+    U2, S2, inside2, used2 = pursuer_velocities(make_policy("area_min"), E, P[1:] * 1.0)
+    assert not used2 and S2.bounded
+    z = S2.flux()
+    np.testing.assert_allclose(U2, -z / np.linalg.norm(z, axis=1, keepdims=True), atol=1e-12)
