@@ -71,8 +71,6 @@ import functools
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from setmem.projection import secular_multiplier
-
 try:  # share the facade's exception when it exists
     from .reachable import UnboundedCellError
 except ImportError:  # pragma: no cover - depends on which modules exist
@@ -85,6 +83,15 @@ __all__ = ["Cell3D", "UnboundedCellError", "icosphere", "containment_margin"]
 
 #: Default icosphere subdivision level (10 * 4**level + 2 vertices).
 DEFAULT_LEVEL = 4
+#: Root iterations for the ownership crossings on edges and the triple
+#: junctions (together), and for the crease midpoints of quadratic pieces;
+#: each is one batched evaluation of the cell data.
+CROSSING_ITERATIONS = 1
+CREASE_ITERATIONS = 0
+#: Newton steps of the closest-point multiplier: relative step size at which
+#: the iteration stops, and the iteration cap.
+SECULAR_RTOL = 1e-12
+SECULAR_MAX_ITER = 100
 #: Eigenvalues below this fraction of the largest are exact zeros (as in setmem).
 RANK_RTOL = 1e-13
 
@@ -210,11 +217,19 @@ def _clip_polygons(G, c):
         Barycentric polygon vertices in counter-clockwise order (padded).
     cnt : ndarray of int, shape (M,)
         Number of vertices; below 3 means empty.
+    side : ndarray of int, shape (M, L)
+        Label of the polygon side from vertex ``j`` to ``j + 1``: ``d < N``
+        for a piece of the cut ``kappa_c = kappa_d``, ``N + k`` for a piece
+        of the triangle's side ``lambda_k = 0``.  A vertex is then a corner
+        (two side labels ``>= N``), an edge crossing (one of each) or a
+        triple junction (two cut labels).
     """
     M, _, N = G.shape
     L = 3 + N
     lam = np.zeros((M, L, 3))
     lam[:, :3] = np.eye(3)
+    side = np.zeros((M, L), dtype=int)
+    side[:, :3] = [N + 2, N, N + 1]  # 0->1 lies on lambda_2 = 0, 1->2 on lambda_0 = 0, ...
     cnt = np.full(M, 3)
     ar = np.arange(L)
     cuts = np.min(G, axis=1) < 0.0  # (M, N): d beats c at some corner, so it may cut
@@ -226,6 +241,7 @@ def _clip_polygons(G, c):
             continue
         m = rows.size
         P = lam[rows]
+        S = side[rows]
         k = cnt[rows]
         h = P @ G[rows, :, d][:, :, None]
         h = h[:, :, 0]
@@ -238,13 +254,97 @@ def _clip_polygons(G, c):
         with np.errstate(invalid="ignore", divide="ignore"):
             t = np.where(cross, h / (h - hn), 0.0)
         hit = P + t[:, :, None] * (Pn - P)
-        # each old vertex emits (itself if kept, then the crossing if any)
+        # each old vertex emits (itself if kept, then the crossing if any); a
+        # kept vertex starts a piece of its old side, a crossing that leaves
+        # the region starts a piece of the cut d, one that enters it a piece
+        # of the old side
         cand = np.stack([P, hit], axis=2).reshape(m, 2 * L, 3)
+        cand_side = np.stack([S, np.where(h >= 0, d, S)], axis=2).reshape(m, 2 * L)
         flag = np.stack([keep, cross], axis=2).reshape(m, 2 * L)
         order = np.argsort(~flag, axis=1, kind="stable")[:, :L]
         lam[rows] = cand[r2, order]
+        side[rows] = cand_side[r2, order]
         cnt[rows] = np.minimum(np.count_nonzero(flag, axis=1), L)
-    return lam, cnt
+    return lam, cnt, side
+
+
+def _secular_multiplier(w, Z):
+    """Positive root ``t`` of ``phi(t) = sum_j w_j z_j^2 / (w_j + t)^2 = 1`` per row.
+
+    The closest point of ``E`` to ``mu + z`` (eigenframe) is
+    ``w_j z_j / (w_j + t)``.  This is the safeguarded Newton iteration of
+    :func:`setmem.projection.secular_multiplier` (on ``phi^{-1/2} - 1``,
+    bracket ``max(0, h - w_max) <= t <= h``, ``h^2 = sum_j w_j z_j^2``)
+    with a stopping rule that suits a whole mesh of points: it stops when
+    every Newton step is below ``SECULAR_RTOL`` relative (after such a step
+    of a quadratically convergent iteration the error is at round-off), and
+    a Newton step onto the end of the bracket is accepted.  With setmem's
+    strict bracket test, a converged point whose step rounds to zero after
+    it became a bracket end is bisected back to the bracket's middle and
+    re-converges; on an icosphere that costs ~20 instead of ~5 iterations,
+    a third of the cell's run time.
+
+    Parameters
+    ----------
+    w : ndarray, shape (3,)
+        Non-negative eigenvalues of ``Sigma`` (ascending).
+    Z : ndarray, shape (m, 3)
+
+    Returns
+    -------
+    ndarray, shape (m,)
+        ``t``, zero where ``phi(0) <= 1`` (over a flat face).
+    """
+    pos = w > 0
+    t = np.zeros(len(Z))
+    wp, Zp = w[pos], Z[:, pos]
+    active = np.sum(Zp**2 / wp, axis=1) > 1.0
+    if not np.any(active):
+        return t
+    A = wp * Zp[active] ** 2
+    hi = np.sqrt(np.sum(A, axis=1))
+    lo = np.maximum(hi - wp[-1], 0.0)
+    x = 0.5 * (lo + hi)
+    for _ in range(SECULAR_MAX_ITER):
+        den = wp + x[:, None]
+        phi = np.sum(A / den**2, axis=1)
+        dphi = -2.0 * np.sum(A / den**3, axis=1)
+        F = phi**-0.5 - 1.0
+        # F increases in t: shrink the bracket by the sign of F
+        lo = np.where(F < 0, x, lo)
+        hi = np.where(F > 0, x, hi)
+        new = x - F / (-0.5 * phi**-1.5 * dphi)
+        # inclusive: a converged point whose step rounds to zero sits on its own
+        # bracket end; a strict test would send it back to the bracket's middle
+        new = np.where((new >= lo) & (new <= hi), new, 0.5 * (lo + hi))
+        done = np.abs(new - x) <= SECULAR_RTOL * x
+        x = new
+        if np.all(done):
+            break
+    t[active] = x
+    return t
+
+
+def _parabola_root(xs, ys, s):
+    """Root near ``s`` of the parabola through three points, clipped to [0, 1].
+
+    Parameters
+    ----------
+    xs, ys : list of three ndarrays, shape (m,)
+        Abscissae (distinct) and values.
+    s : ndarray, shape (m,)
+        Start of the Newton iteration on the parabola (a nearby root).
+    """
+    (x0, x1, x2), (y0, y1, y2) = xs, ys
+    with np.errstate(invalid="ignore", divide="ignore"):
+        f01 = (y1 - y0) / (x1 - x0)
+        f012 = ((y2 - y1) / (x2 - x1) - f01) / (x2 - x0)
+        f012 = np.where(np.isfinite(f012), f012, 0.0)  # x2 at an end point: the chord
+        for _ in range(3):
+            p = y0 + (s - x0) * (f01 + (s - x1) * f012)
+            dp = f01 + (2.0 * s - x0 - x1) * f012
+            s = np.clip(s - np.nan_to_num(p / dp), 0.0, 1.0)
+    return s
 
 
 def _cross(x, y):
@@ -384,12 +484,13 @@ class Cell3D:
     mesh width ``h``: about ``1e-3`` relative at level 4.
     """
 
-    def __init__(self, center, shape, pursuers, level=None, order=1):
+    def __init__(self, center, shape, pursuers, level=None, order=1, exact_crossings=True):
         self.center = np.array(center, dtype=float)
         self.shape = np.array(shape, dtype=float)
         self.pursuers = np.array(pursuers, dtype=float)
         self.level = DEFAULT_LEVEL if level is None else int(level)
         self.order = int(order)
+        self.exact_crossings = bool(exact_crossings)
         if self.order not in (1, 2):
             raise ValueError(f"order must be 1 (flat) or 2 (quadratic triangles), got {order!r}")
         w, V = np.linalg.eigh(0.5 * (self.shape + self.shape.T))
@@ -413,7 +514,7 @@ class Cell3D:
             return np.zeros_like(U), U
         w = self._w
         Z = self._R * U
-        t = secular_multiplier(w, Z)
+        t = _secular_multiplier(w, Z)
         pos = w > 0
         A = np.zeros_like(Z)
         A[:, pos] = w[pos] * Z[:, pos] / (w[pos] + t[:, None])  # zero on null axes
@@ -485,17 +586,20 @@ class Cell3D:
             if idx.size == 0:
                 continue
             G = K[idx, :, c:c + 1] - K[idx]           # kappa_c - kappa_d at corners
-            lam, cnt = _clip_polygons(G, c)
+            lam, cnt, side = _clip_polygons(G, c)
             keep = cnt >= 3
-            polys.append((idx[keep], lam[keep], cnt[keep]))
+            polys.append((idx[keep], lam[keep], cnt[keep], side[keep]))
             owners.append(c)
+        if self.exact_crossings and self._R > 0.0 and polys:
+            # (for Sigma = 0 the kappa_i are linear in u and the linear cut is exact)
+            self._place_crossings(polys, owners, Tm, tri_edges[~pure], kap, nv, quadratic)
 
         # fan triangulation; corners that are original vertices keep their index.
         # New nodes are collected as barycentric points of their parent triangle
         # and evaluated in one batch at the end.
-        new_lam, new_rows = [], []
+        new_lam, new_rows, new_pair = [], [], []
         offset = len(own)
-        for (idx, lam, cnt), c in zip(polys, owners):
+        for (idx, lam, cnt, side), c in zip(polys, owners):
             M, L = lam.shape[:2]
             is_corner = np.isclose(lam.max(axis=2), 1.0, rtol=0.0, atol=0.0)
             corner_id = Tm[idx][np.arange(M)[:, None], np.argmax(lam, axis=2)]
@@ -506,6 +610,7 @@ class Cell3D:
             offset += np.count_nonzero(fresh)
             new_lam.append(lam[fresh])
             new_rows.append(np.repeat(idx, np.count_nonzero(fresh, axis=1)))
+            new_pair.append(np.full(np.count_nonzero(fresh), -1))
             if quadratic:
                 # midpoints of the polygon sides (j, j+1) and of the fan diagonals (0, k)
                 ar = np.arange(L)
@@ -523,6 +628,10 @@ class Cell3D:
                             0.5 * (lam[:, :1] + lam)[diag_ok]]
                 new_rows += [np.broadcast_to(idx[:, None], (M, L))[side_ok],
                              np.broadcast_to(idx[:, None], (M, L))[diag_ok]]
+                # the midpoint of a piece of the cut c = d must lie on the true
+                # crease too: tag it with the pair (lo * N + hi) for the correction
+                crease = np.where(side < N, np.minimum(side, c) * N + np.maximum(side, c), -1)
+                new_pair += [crease[side_ok], np.full(nd, -1)]
             for k in range(1, L - 1):
                 ok = k + 1 < cnt
                 cols = [vid[ok, 0], vid[ok, k], vid[ok, k + 1]]
@@ -536,6 +645,10 @@ class Cell3D:
         if new_lam:
             lam = np.concatenate(new_lam)
             rows = np.concatenate(new_rows)
+            pair = np.concatenate(new_pair)
+            if quadratic and self.exact_crossings and self._R > 0.0 and np.any(pair >= 0):
+                sel = np.flatnonzero(pair >= 0)
+                lam[sel] = self._crease_midpoints(lam[sel], rows[sel], pair[sel], Tm, kap)
             Unew = _unit(np.einsum("ms,msk->mk", lam, U0[Tm[rows]]))
         else:
             Unew = np.empty((0, 3))
@@ -547,6 +660,169 @@ class Cell3D:
         volume = float(np.sum(quad["x"] * quad["J"])) / 3.0
         data.update(elems=elems, owner=owner, volume=volume, **quad)
         return data
+
+    # ------------------------------------------------------------------
+    # ownership boundaries on the true crease kappa_a = kappa_b
+    def _gap(self, U, a, b):
+        """``kappa_a - kappa_b`` at the unit parameters ``U`` (m, 3), pairs (m,)."""
+        kappa = self._evaluate(_unit(U))["kappa"]
+        r = np.arange(len(U))
+        return kappa[r, a] - kappa[r, b]
+
+    def _place_crossings(self, polys, owners, Tm, Tedge, kap, nv, quadratic):
+        """Move the cut vertices of the pieces onto the true ownership curves.
+
+        The linear cut puts a vertex where the *interpolated* ``kappa`` of two
+        pursuers agree, ``O(h^2)`` off the true crease; the flux integrand
+        jumps across the crease, so that offset is an ``O(h^2)`` flux error
+        (and limits the quadratic triangles).  Here, in place on the
+        polygons' barycentric vertices:
+
+        * a vertex on an icosphere edge ``u(s) = unit((1 - s) u_lo + s u_hi)``
+          is moved to the root of ``g(s) = kappa_a - kappa_b`` along the
+          edge, found once per (edge, pair) so that both triangles of the
+          edge and both pieces share it (the surface stays closed).  ``g`` is
+          exact at the end points (and at ``s = 1/2`` for ``order = 2``, the
+          vertex of the next level); each iteration fits the parabola
+          through ``g(0), g(1)`` and the latest ``g(s_k)`` and takes its root
+          near ``s_k`` (superlinear, the parabola's error vanishes at ``s_k``);
+        * a triple junction ``kappa_a = kappa_b = kappa_e`` inside a triangle
+          takes quasi-Newton steps on the two gaps with the Jacobian of the
+          linear model, once per (triangle, triple), each step gaining a
+          factor ``O(h)``.
+
+        Both kinds share one batched evaluation per iteration.
+        """
+        N = kap.shape[1]
+        U0 = icosphere(self.level)[0]
+        rows_all = np.concatenate([pp[0] for pp in polys])
+        starts = np.cumsum([0] + [len(pp[0]) for pp in polys])
+        found = {"edge": [], "junc": []}   # (poly, row in poly, column, prev label, label, owner)
+        for p, ((idx, lam, cnt, side), c) in enumerate(zip(polys, owners)):
+            ar = np.arange(lam.shape[1])
+            valid = ar[None, :] < cnt[:, None]
+            prev = side[np.arange(len(idx))[:, None], np.where(ar == 0, cnt[:, None] - 1, ar - 1)]
+            fresh = valid & (lam.max(axis=2) != 1.0)
+            for kind, mask in (("edge", fresh & ((prev >= N) != (side >= N))),
+                               ("junc", fresh & (prev < N) & (side < N))):
+                i, j = np.nonzero(mask)
+                found[kind].append((np.full(i.size, p), i, j, prev[i, j], side[i, j], np.full(i.size, c)))
+        ep, ei, ej, e1, e2, ec = [np.concatenate(x) for x in zip(*found["edge"])]
+        jp, ji, jj, j1, j2, jc = [np.concatenate(x) for x in zip(*found["junc"])]
+
+        # --- crossings on icosphere edges: unknown s per (edge, pair a < b)
+        r = rows_all[starts[ep] + ei]                        # triangle (row of Tm)
+        k_opp = np.where(e1 >= N, e1, e2) - N                # on the side lambda_k = 0
+        d = np.where(e1 >= N, e2, e1)                        # the other pursuer
+        ka, kb = (k_opp + 1) % 3, (k_opp + 2) % 3            # the edge's corners
+        va, vb = Tm[r, ka], Tm[r, kb]
+        lo, hi = np.minimum(va, vb), np.maximum(va, vb)
+        eid = Tedge[r, ka]                                   # side ka joins corners ka, ka + 1
+        _, efirst, einv = np.unique((eid * N + np.minimum(ec, d)) * N + np.maximum(ec, d),
+                                    return_index=True, return_inverse=True)
+        lo_u, hi_u = lo[efirst], hi[efirst]
+        ea, eb = np.minimum(ec, d)[efirst], np.maximum(ec, d)[efirst]
+        g0, g1 = kap[lo_u, ea] - kap[lo_u, eb], kap[hi_u, ea] - kap[hi_u, eb]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            s = np.clip(np.nan_to_num(g0 / (g0 - g1), nan=0.5), 0.0, 1.0)
+        xs, ys = [np.zeros_like(s), np.ones_like(s), None], [g0, g1, None]
+        if quadratic:  # the next level's vertex is the edge midpoint s = 1/2
+            m = nv + eid[efirst]
+            xs[2], ys[2] = np.full_like(s, 0.5), kap[m, ea] - kap[m, eb]
+            s = _parabola_root(xs, ys, s)
+
+        # --- triple junctions: unknown lambda per (triangle, triple a < b < e)
+        r = rows_all[starts[jp] + ji]
+        trip = np.sort(np.column_stack([jc, j1, j2]), axis=1)
+        _, jfirst, jinv = np.unique(((r * N + trip[:, 0]) * N + trip[:, 1]) * N + trip[:, 2],
+                                    return_index=True, return_inverse=True)
+        lam = np.array([polys[p][1][i, j] for p, i, j in zip(jp[jfirst], ji[jfirst], jj[jfirst])])
+        lam = lam.reshape(-1, 3)
+        ru, t3 = r[jfirst], trip[jfirst]
+        X = U0[Tm[ru]]
+        K = kap[Tm[ru]]                                      # (m, 3 corners, N)
+        ar = np.arange(len(ru))
+        g = np.stack([K[ar, :, t3[:, 0]] - K[ar, :, t3[:, 1]],
+                      K[ar, :, t3[:, 0]] - K[ar, :, t3[:, 2]]], axis=1)  # (m, 2 gaps, 3 corners)
+        J = np.stack([g[:, :, 1] - g[:, :, 0], g[:, :, 2] - g[:, :, 0]], axis=2)
+
+        ne = len(s)
+        for _ in range(CROSSING_ITERATIONS):
+            U = np.concatenate([(1.0 - s)[:, None] * U0[lo_u] + s[:, None] * U0[hi_u],
+                                np.einsum("ms,msk->mk", lam, X)])
+            kappa = self._evaluate(_unit(U))["kappa"]
+            ke, kj = kappa[:ne], kappa[ne:]
+            xs[2], ys[2] = s, ke[np.arange(ne), ea] - ke[np.arange(ne), eb]
+            s = _parabola_root(xs, ys, s)
+            res = kj[ar[:, None], t3[:, :1]] - kj[ar[:, None], t3[:, 1:]]  # (m, 2) gaps
+            st = np.linalg.solve(J, -res[:, :, None])[:, :, 0]
+            lam = lam + np.column_stack([-st[:, 0] - st[:, 1], st[:, 0], st[:, 1]])
+            lam = np.maximum(lam, 0.0)
+            lam /= lam.sum(axis=1, keepdims=True)
+
+        # --- write back into every piece that has the point
+        s, lam = s[einv], lam[jinv]
+        lo_first = va == lo
+        for q in range(len(polys)):
+            sel = ep == q
+            new = np.zeros((np.count_nonzero(sel), 3))
+            rr = np.arange(len(new))
+            new[rr, ka[sel]] = np.where(lo_first[sel], 1.0 - s[sel], s[sel])
+            new[rr, kb[sel]] = np.where(lo_first[sel], s[sel], 1.0 - s[sel])
+            polys[q][1][ei[sel], ej[sel]] = new
+            sel = jp == q
+            polys[q][1][ji[sel], jj[sel]] = lam[sel]
+
+    def _crease_midpoints(self, lam, rows, pair, Tm, kap):
+        """Move the midpoints of the crease sides of quadratic pieces onto the crease.
+
+        Parameters
+        ----------
+        lam : ndarray, shape (m, 3)
+            Barycentric midpoints of pieces of the cut ``kappa_a = kappa_b``
+            (their end points already on the true crease).
+        rows : ndarray of int, shape (m,)
+            Their triangles (rows of ``Tm``).
+        pair : ndarray of int, shape (m,)
+            ``a * N + b`` with ``a < b``.
+
+        Returns
+        -------
+        ndarray, shape (m, 3)
+            The points ``lambda + t v`` with ``kappa_a = kappa_b``, ``v`` the
+            direction of steepest ascent of the linear model of the gap on the
+            flat triangle (perpendicular to the linear crease), found by a
+            Newton step with the linear slope and secant steps.  Computed once
+            per (triangle, pair), so that the pieces of ``a`` and ``b`` share it.
+        """
+        N = kap.shape[1]
+        U0 = icosphere(self.level)[0]
+        key = rows * N * N + pair
+        _, first, inv = np.unique(key, return_index=True, return_inverse=True)
+        lam0, ru = lam[first], rows[first]
+        a, b = pair[first] // N, pair[first] % N
+        X = U0[Tm[ru]]
+        ar = np.arange(len(ru))
+        K = kap[Tm[ru]]
+        gc = K[ar, :, a] - K[ar, :, b]                          # gap at the corners
+        gs, gt = gc[:, 1] - gc[:, 0], gc[:, 2] - gc[:, 0]
+        E1, E2 = X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]
+        g11, g12, g22 = np.sum(E1 * E1, 1), np.sum(E1 * E2, 1), np.sum(E2 * E2, 1)
+        det = g11 * g22 - g12 * g12
+        ds, dt = (g22 * gs - g12 * gt) / det, (g11 * gt - g12 * gs) / det   # metric gradient
+        v = np.column_stack([-ds - dt, ds, dt])
+        slope = ds * gs + dt * gt                               # d(gap)/dt along v (linear model)
+        at = lambda t: np.einsum("ms,msk->mk", lam0 + t[:, None] * v, X)
+        t_old, f_old = np.zeros(len(ru)), self._gap(at(np.zeros(len(ru))), a, b)
+        t = -f_old / slope
+        for _ in range(CREASE_ITERATIONS):
+            f = self._gap(at(t), a, b)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                step = np.where(f != f_old, f * (t - t_old) / (f - f_old), 0.0)
+            t_old, f_old, t = t, f, t - np.nan_to_num(step)
+        out = lam0 + t[:, None] * v
+        out = np.maximum(out, 0.0)
+        return (out / out.sum(axis=1, keepdims=True))[inv]
 
     # ------------------------------------------------------------------
     @property

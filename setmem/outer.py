@@ -174,7 +174,7 @@ def certified_image(T, constraints, tau):
     return T @ z0, kappa_safe * (TW @ TW.T), kappa
 
 
-def _sdp_outer_image(T, t, constraints, fallback):
+def _sdp_outer_image(T, t, constraints, fallback, fallback_name="the closed form"):
     """Outer ellipsoid of ``{T z + t | |H_k z + h_k| <= 1 for all k}`` by the S-procedure SDP.
 
     ``fallback()`` returns the closed-form answer (used, with a warning, when
@@ -205,7 +205,7 @@ def _sdp_outer_image(T, t, constraints, fallback):
         if candidate.volume <= closed.volume * (1.0 + _ALMOST_RTOL):
             return candidate if candidate.volume <= closed.volume else closed
     warnings.warn(
-        f"SDP status {res.status!r} is not certified optimal; using the closed form instead",
+        f"SDP status {res.status!r} is not certified optimal; using {fallback_name} instead",
         SolverFallbackWarning,
         stacklevel=3,
     )
@@ -402,7 +402,7 @@ def predict_update(E, disturbance, measurements, A=None, B=None, method="sdp", C
     if LW.shape[1]:
         constraints.append(_ball_constraint(m, slice(rE, m)))
     constraints += [c.pullback(T, t) for c in quads]
-    return _sdp_outer_image(T, t, constraints, fallback)
+    return _sdp_outer_image(T, t, constraints, fallback, "predict then update (two SDPs)")
 
 
 def volume_ratio(E, F):
