@@ -91,8 +91,8 @@ def _matrix(M, rows, cols, name):
     return M
 
 
-def _measurement_quadric(meas, n, k=0):
-    """Validate one measurement and return its quadric in the state space ``R^n``."""
+def _measurement_constraint(meas, n, k=0, default_C=None):
+    """Validate one measurement and return its constraint in the state space ``R^n``."""
     if not isinstance(meas, Measurement):
         if not isinstance(meas, (tuple, list)) or len(meas) not in (2, 3):
             raise TypeError(f"measurement {k} must be a Measurement or a (y, noise[, C]) tuple")
@@ -107,6 +107,8 @@ def _measurement_quadric(meas, n, k=0):
     m = y.shape[0]
     if meas.noise.dim != m:
         raise ValueError(f"measurement {k}: y has length {m} but the noise set is {meas.noise.dim}-D")
+    if meas.C is None and default_C is not None:
+        meas = meas._replace(C=default_C)
     if meas.C is None:
         if m != n:
             raise ValueError(f"measurement {k}: y has length {m} != state dimension {n}; pass C ({m} x {n})")
@@ -116,12 +118,12 @@ def _measurement_quadric(meas, n, k=0):
     return Constraint.from_measurement(y, meas.noise, C)
 
 
-def _measurements(measurements, n):
+def _measurements(measurements, n, default_C=None):
     if isinstance(measurements, Measurement) or (
         isinstance(measurements, tuple) and len(measurements) in (2, 3) and isinstance(measurements[1], Ellipsoid)
     ):
         measurements = [measurements]
-    quads = [_measurement_quadric(mk, n, k) for k, mk in enumerate(measurements)]
+    quads = [_measurement_constraint(mk, n, k, default_C) for k, mk in enumerate(measurements)]
     if not quads:
         raise ValueError("need at least one measurement")
     return quads
@@ -375,11 +377,7 @@ def predict_update(E, disturbance, measurements, A=None, B=None, method="sdp", C
     _check_method(method)
     _check_ellipsoids([E], "E")
     A, B = _dynamics(E, disturbance, A, B)
-    if C is not None:
-        C = _matrix(C, None, E.dim, "C")
-        measurements = [measurements] if isinstance(measurements, (Measurement, tuple)) and len(measurements) in (2, 3) and isinstance(measurements[1], Ellipsoid) else measurements
-        measurements = [m if (isinstance(m, Measurement) and m.C is not None) or len(m) == 3 else Measurement(m[0], m[1], C) for m in measurements]
-    quads = _measurements(measurements, E.dim)
+    quads = _measurements(measurements, E.dim, default_C=C)
     if method != "sdp":
         return _intersect(predict(E, disturbance, A, B, method), quads, method)
     LE, LW = _frame_of(E), _frame_of(disturbance)
@@ -404,7 +402,3 @@ def predict_update(E, disturbance, measurements, A=None, B=None, method="sdp", C
     constraints += [c.pullback(T, t) for c in quads]
     return _sdp_outer_image(T, t, constraints, fallback, "predict then update (two SDPs)")
 
-
-def volume_ratio(E, F):
-    """``vol(E) / vol(F)`` computed from log-determinants (safe for tiny sets)."""
-    return math.exp(0.5 * (np.linalg.slogdet(E.shape)[1] - np.linalg.slogdet(F.shape)[1]))
