@@ -7,7 +7,8 @@ Run ``python benchmarks/bench_pursuit.py`` (options: ``--repeats N``).
   relative area error, the error measured against a very fine
   :class:`pursuit.cell2d.Cell2D` (32 Gauss nodes on >= 400 sub-intervals).
 * 3-D, 6 pursuers: the same through :class:`pursuit.cell3d.Cell3D` when it is
-  available; target <= 20 ms at <= 1e-3, the reference a finer mesh level.
+  available; target <= 20 ms at <= 1e-3, the reference flat meshes of
+  levels 6 and 7 with the linear ownership cut, Richardson-extrapolated.
 
 Each case is warmed up, then timed call by call with
 :func:`time.perf_counter`; the machine may be shared, so the median (and
@@ -44,9 +45,14 @@ def _reference_area(dim, E, P):
         from pursuit.cell2d import Cell2D
 
         return Cell2D(E.center, E.shape, P, gauss_nodes=32, subintervals=400).area
-    from pursuit.cell3d import DEFAULT_LEVEL, Cell3D
+    from pursuit.cell3d import Cell3D
 
-    return Cell3D(E.center, E.shape, P, level=DEFAULT_LEVEL + 2).area
+    # independent of the default method (quadratic triangles on the true
+    # ownership curves): flat triangles with the linear cut at levels 6 and 7,
+    # Richardson-extrapolated for their O(h^2) error (~1e-6 relative)
+    coarse, fine = (Cell3D(E.center, E.shape, P, level=k, order=1, exact_crossings=False).area
+                    for k in (6, 7))
+    return (4.0 * fine - coarse) / 3.0
 
 
 def bench(dim, repeats, rng):

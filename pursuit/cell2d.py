@@ -74,8 +74,11 @@ from __future__ import annotations
 import bisect
 import functools
 import math
+import warnings
 
 import numpy as np
+
+from setmem.ellipsoid import rank_tolerance
 
 from .reachable import UnboundedCellError
 
@@ -100,7 +103,7 @@ _ROOT_MAX_ITER = 60
 #: Threshold on the (very conservative) Legendre-tail error estimate of a sub-interval,
 #: relative to the area; observed errors are ~1e-10 at the default.
 QUAD_RTOL = 1e-3
-_MAX_REFINE = 16
+_MAX_REFINE = 30
 
 
 @functools.lru_cache(maxsize=16)
@@ -198,7 +201,7 @@ class Cell2D:
         rad = math.hypot(0.5 * (sxx - syy), sxy)
         wmax = max(mid + rad, 0.0)
         wmin = mid - rad
-        wmin = 0.0 if wmin <= 1e-13 * wmax else wmin
+        wmin = 0.0 if wmin <= rank_tolerance(wmax, 2) else wmin  # setmem's round-off zero
         w = (wmin, wmax)
         self._lam = (wmax, wmin)
         self._size = math.sqrt(wmax)
@@ -714,6 +717,13 @@ class Cell2D:
             c0 = np.maximum(np.maximum(coef[:, 0], np.abs(f).sum(axis=1) * (1.0 / G)), 1e-300)
             bad = c_tail * c_tail > thresh * c0
             if level == _MAX_REFINE or not bad.any():
+                if bad.any():
+                    warnings.warn(
+                        f"2-D cell quadrature did not reach its accuracy after {_MAX_REFINE} halvings "
+                        "(a nearly unbounded cell); area and flux may be inaccurate",
+                        RuntimeWarning,
+                        stacklevel=3,
+                    )
                 done.append(todo)
                 break
             # keep the good sub-intervals (and any nodes after the Gauss nodes)

@@ -48,11 +48,20 @@ Volume and flux
 ---------------
 An icosphere in ``u`` is mapped to the boundary surface; triangles whose
 vertices have different owners are cut along the ownership curves
-``kappa_i = kappa_j`` of the linearly interpolated ``kappa`` (exact for
-``Sigma = 0``), so that every piece is meshed on its own and the surface stays
-closed.  The volume follows from the divergence theorem over the
-triangulated surface.  On the piece of pursuer ``i`` (``dS`` surface area,
-``nu`` the unit outward normal of the cell surface, ``w = (q - p_i)/|q - p_i|``):
+``kappa_i = kappa_j``, so that every piece is meshed on its own and the
+surface stays closed.  The cut's topology comes from the linearly
+interpolated ``kappa`` (exact for ``Sigma = 0``); its vertices are then moved
+onto the TRUE curves: the crossings on icosphere edges by a root search on
+``kappa_i - kappa_j`` along the edge (once per edge, so neighbours share the
+point), the triple junctions by Newton steps, and, for quadratic triangles,
+the midpoints of the crease sides too.  The flux integrand jumps across the
+curves, so their placement, not the surface's curvature, limits the flux
+(the linear cut is ``O(h^2)`` off).  The default quadratic triangles at level
+3 then give ~1e-5 volume and ~1e-4 flux errors (relative), against ~1e-3 for
+flat triangles at level 4 with the linear cut, at the same cost.  The volume
+follows from the divergence theorem over the meshed surface.  On the piece of
+pursuer ``i`` (``dS`` surface area, ``nu`` the unit outward normal of the cell
+surface, ``w = (q - p_i)/|q - p_i|``):
 
 explicit (Prop. 1, the boundary moves with ``dq/dp_i = n (dr_i/dp_i)^T``)
     ``dV/dp_i = int (p_i - q)/((p_i - a)^T n) (n^T nu) dS``
@@ -81,13 +90,19 @@ except ImportError:  # pragma: no cover - depends on which modules exist
 
 __all__ = ["Cell3D", "UnboundedCellError", "icosphere", "containment_margin"]
 
-#: Default icosphere subdivision level (10 * 4**level + 2 vertices).
-DEFAULT_LEVEL = 4
+#: Default icosphere subdivision level (10 * 4**level + 2 vertices); with the
+#: default quadratic triangles its cost is that of flat ones at level 4.
+DEFAULT_LEVEL = 3
 #: Root iterations for the ownership crossings on edges and the triple
 #: junctions (together), and for the crease midpoints of quadratic pieces;
 #: each is one batched evaluation of the cell data.
+#: One iteration takes the crossings from O(h^2) to ~1e-6 relative kappa gaps
+#: (more iterations change the measured errors by < 1e-6); the crease
+#: midpoints take one Newton step with the linear model's slope.
 CROSSING_ITERATIONS = 1
 CREASE_ITERATIONS = 0
+#: Barycentric step of the finite-difference Jacobian at triple junctions.
+JUNCTION_FD_STEP = 1e-6
 #: Newton steps of the closest-point multiplier: relative step size at which
 #: the iteration stops, and the iteration cap.
 SECULAR_RTOL = 1e-12
@@ -461,10 +476,16 @@ class Cell3D:
     level : int, optional
         Icosphere level of the surface mesh (default :data:`DEFAULT_LEVEL`).
     order : {1, 2}, optional
-        1: flat triangles (volume error ``O(h^2)``).  2: quadratic triangles
-        through the exactly mapped edge midpoints, 6-point degree-4 rule
-        (volume ~4x more accurate at ``level - 1`` for the same cost, exact
-        for ``Sigma = 0``; the flux is limited by the linear crease cut).
+        1: flat triangles (volume error ``O(h^2)``).  2 (default): quadratic
+        triangles through the exactly mapped edge midpoints, 6-point
+        degree-4 rule (exact for ``Sigma = 0``).
+    exact_crossings : bool, optional
+        Place the ownership curves on the true ``kappa_i = kappa_j`` (default)
+        instead of the crossing of the linearly interpolated ``kappa``.  With
+        ``order = 2`` this takes the level-3 errors from ~3e-4 (volume) and
+        ~6e-3 (flux) to ~1e-5 and ~1e-4; for flat triangles it helps the
+        flux a little and not the volume (their ``O(h^2)`` shape error
+        dominates).
 
     Attributes
     ----------
@@ -480,11 +501,15 @@ class Cell3D:
     -----
     Inputs are trusted (the facade :class:`pursuit.SafeReachableSet`
     validates).  The work happens in the eigenbasis of ``Sigma`` relative to
-    ``mu``; results are rotated back.  The mesh error is ``O(h^2)`` in the
-    mesh width ``h``: about ``1e-3`` relative at level 4.
+    ``mu``; results are rotated back.  The default (level 3, quadratic
+    triangles, exact crossings) is accurate to ~1e-5 in the volume and
+    ~1e-4 in the flux (relative to the largest pursuer flux) on generic and
+    flat ellipsoids, measured against Richardson-extrapolated flat meshes of
+    level 6 and 7 (``benchmarks/bench_pursuit.py``); flat triangles at level
+    4 have ~1e-3.
     """
 
-    def __init__(self, center, shape, pursuers, level=None, order=1, exact_crossings=True):
+    def __init__(self, center, shape, pursuers, level=None, order=2, exact_crossings=True):
         self.center = np.array(center, dtype=float)
         self.shape = np.array(shape, dtype=float)
         self.pursuers = np.array(pursuers, dtype=float)
@@ -550,15 +575,21 @@ class Cell3D:
         the cut depends only on the edge's end values, so neighbouring
         triangles agree and the surface is closed.  The cut vertices are
         then mapped exactly, ``q = a + n / max_i kappa_i``; for ``Sigma = 0``
-        the ``kappa_i`` are linear in ``u`` and the cut is exact.
+        the ``kappa_i`` are linear in ``u`` and the cut is exact.  Otherwise
+        (``exact_crossings``) the cut vertices are moved onto the true
+        ownership curves before anything is evaluated, see
+        :meth:`_place_crossings`; the side labels of the clipped polygons
+        tell which pursuers meet at each vertex.
 
         With ``order = 2`` every triangle also gets its three edge midpoints
         (midpoints in ``u``, mapped exactly) as nodes of a quadratic
         triangle.  For the icosphere triangles these are the vertices of the
         next level, evaluated in one batch; the fan triangles get their own.
         An edge's midpoint depends only on its end points, so the curved
-        surface is closed too.  The volume is ``(1/3) oint q . nu dS``
-        integrated exactly (see :func:`_element_quadrature`).
+        surface is closed too; the midpoint of a crease side is moved onto
+        the crease (:meth:`_crease_midpoints`, once per triangle and pair).
+        The volume is ``(1/3) oint q . nu dS`` integrated exactly (see
+        :func:`_element_quadrature`).
         """
         U0, tris, _, tri_edges = icosphere(self.level)
         nv = len(U0)
@@ -687,9 +718,9 @@ class Cell3D:
           through ``g(0), g(1)`` and the latest ``g(s_k)`` and takes its root
           near ``s_k`` (superlinear, the parabola's error vanishes at ``s_k``);
         * a triple junction ``kappa_a = kappa_b = kappa_e`` inside a triangle
-          takes quasi-Newton steps on the two gaps with the Jacobian of the
-          linear model, once per (triangle, triple), each step gaining a
-          factor ``O(h)``.
+          takes Newton steps on the two gaps (finite-difference Jacobian in
+          barycentric coordinates: the linear model's Jacobian is poor near
+          the rim of a flat disc), once per (triangle, triple).
 
         Both kinds share one batched evaluation per iteration.
         """
@@ -740,23 +771,28 @@ class Cell3D:
         lam = lam.reshape(-1, 3)
         ru, t3 = r[jfirst], trip[jfirst]
         X = U0[Tm[ru]]
-        K = kap[Tm[ru]]                                      # (m, 3 corners, N)
         ar = np.arange(len(ru))
-        g = np.stack([K[ar, :, t3[:, 0]] - K[ar, :, t3[:, 1]],
-                      K[ar, :, t3[:, 0]] - K[ar, :, t3[:, 2]]], axis=1)  # (m, 2 gaps, 3 corners)
-        J = np.stack([g[:, :, 1] - g[:, :, 0], g[:, :, 2] - g[:, :, 0]], axis=2)
+        # barycentric steps of (s, t) for the finite-difference Jacobian
+        dlam = JUNCTION_FD_STEP * np.array([[-1.0, 1.0, 0.0], [-1.0, 0.0, 1.0]])
 
-        ne = len(s)
+        ne, nj = len(s), len(ru)
         for _ in range(CROSSING_ITERATIONS):
+            lam3 = np.stack([lam, lam + dlam[0], lam + dlam[1]])        # (3, m, 3)
             U = np.concatenate([(1.0 - s)[:, None] * U0[lo_u] + s[:, None] * U0[hi_u],
-                                np.einsum("ms,msk->mk", lam, X)])
+                                np.einsum("pms,msk->pmk", lam3, X).reshape(-1, 3)])
             kappa = self._evaluate(_unit(U))["kappa"]
-            ke, kj = kappa[:ne], kappa[ne:]
+            ke, kj = kappa[:ne], kappa[ne:].reshape(3, nj, N)
             xs[2], ys[2] = s, ke[np.arange(ne), ea] - ke[np.arange(ne), eb]
             s = _parabola_root(xs, ys, s)
-            res = kj[ar[:, None], t3[:, :1]] - kj[ar[:, None], t3[:, 1:]]  # (m, 2) gaps
-            st = np.linalg.solve(J, -res[:, :, None])[:, :, 0]
-            lam = lam + np.column_stack([-st[:, 0] - st[:, 1], st[:, 0], st[:, 1]])
+            # gaps kappa_a - kappa_b, kappa_a - kappa_e at the point and the two steps
+            res = kj[:, ar[:, None], t3[:, :1]] - kj[:, ar[:, None], t3[:, 1:]]  # (3, m, 2)
+            J = np.stack([res[1] - res[0], res[2] - res[0]], axis=2) / JUNCTION_FD_STEP
+            with np.errstate(invalid="ignore", divide="ignore"):
+                det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
+                ds = (-J[:, 1, 1] * res[0, :, 0] + J[:, 0, 1] * res[0, :, 1]) / det
+                dt = (J[:, 1, 0] * res[0, :, 0] - J[:, 0, 0] * res[0, :, 1]) / det
+            ok = np.isfinite(ds) & np.isfinite(dt)          # (degenerate junction: keep it)
+            lam = lam + np.where(ok[:, None], np.column_stack([-ds - dt, ds, dt]), 0.0)
             lam = np.maximum(lam, 0.0)
             lam /= lam.sum(axis=1, keepdims=True)
 

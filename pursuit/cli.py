@@ -26,24 +26,31 @@ from .simulation import FILTERS, POLICIES, PursuitConfig
 PAPER_STRATEGIES = ("area_max", "largest_gap", "random_walk")
 
 
+def _positive_int(text):
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text}")
+    return value
+
+
 def _parser():
     p = argparse.ArgumentParser(prog="python -m pursuit", description="Uncertainty-aware multi-agent pursuit.")
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("reproduce", help="run the paper's experiments and write the summary and figures")
     r.add_argument("--out", type=Path, required=True, help="output directory")
-    r.add_argument("--scenarios", type=int, default=100, help="number of random scenarios (default 100)")
+    r.add_argument("--scenarios", type=_positive_int, default=100, help="number of random scenarios (default 100)")
     r.add_argument("--seed", type=int, default=0, help="root seed (default 0)")
     r.add_argument("--filter", choices=FILTERS, default="volume", help="set-membership filter (default: volume)")
     r.add_argument("--sensing", choices=SENSING_MODES, default="shared", help="one shared or one per pursuer")
-    r.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
+    r.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
     r.add_argument("--dim", type=int, choices=(2, 3), default=2)
-    r.add_argument("--pursuers", type=int, default=None, help="number of pursuers (default 4 in 2-D, 6 in 3-D)")
-    r.add_argument("--max-steps", type=int, default=300, help="step limit of an episode (a timeout)")
+    r.add_argument("--pursuers", type=_positive_int, default=None, help="number of pursuers (default 4 in 2-D, 6 in 3-D)")
+    r.add_argument("--max-steps", type=_positive_int, default=300, help="step limit of an episode (a timeout)")
     r.add_argument(
         "--fallback", choices=POLICIES[1:], default="point_voronoi",
         help="what area_min pursuers do when their cell is undefined or unbounded",
     )
-    r.add_argument("--substeps", type=int, default=1, help="control steps per measurement (default 1, the paper)")
+    r.add_argument("--substeps", type=_positive_int, default=1, help="control steps per measurement (default 1, the paper)")
     r.add_argument("--noise-factor", type=float, default=0.1, help="noise radius per unit distance")
     r.add_argument("--noise-draw", choices=NOISE_DRAWS, default="mixed")
     r.add_argument("--axis-range", type=float, nargs=2, default=(1.0, 5.0), help="initial estimate semi-axes")
@@ -73,9 +80,20 @@ def _table(summary):
     return "\n".join(lines)
 
 
-def reproduce(args):
+def reproduce(args, parser=None):
+    try:
+        spec, config = _settings(args)
+    except ValueError as exc:  # a bad combination of options: say so like argparse does
+        if parser is None:
+            raise
+        parser.error(str(exc))
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
+    return _run(args, spec, config, out, time.perf_counter())
+
+
+def _settings(args):
+    """The scenario distribution and episode settings of the command line (validated)."""
     n_pursuers = args.pursuers or (4 if args.dim == 2 else 6)
     spec = ScenarioSpec(
         dim=args.dim,
@@ -90,7 +108,10 @@ def reproduce(args):
         filter=args.filter,
         sensing=Sensing(factor=args.noise_factor, mode=args.sensing, draw=args.noise_draw),
     )
-    t0 = time.perf_counter()
+    return spec, config
+
+
+def _run(args, spec, config, out, t0):
     scenarios = random_scenarios(args.scenarios, args.seed, spec)
     policies = ("area_min",) if args.no_baselines else POLICIES
     batch = run_batch(
@@ -123,9 +144,10 @@ def _figures(batch, out, dim):
 
 
 def main(argv=None):
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
     if args.command == "reproduce":
-        return reproduce(args)
+        return reproduce(args, parser)
     return 2  # pragma: no cover - argparse rejects unknown commands
 
 

@@ -40,11 +40,8 @@ def _inside_or_on(estimate, P):
     Z = (P - estimate.center) @ V
     if w[0] > 0:  # full rank (the common case): no affine hull to leave
         return (Z * Z / w).sum(axis=1) <= 1.0 + INSIDE_RTOL
-    pos = w > 0
-    g2 = np.sum(Z[:, pos] ** 2 / w[pos], axis=1)
-    scale = max(float(np.sqrt(w[-1])), float(np.max(np.abs(estimate.center))), 1.0)
-    off = np.linalg.norm(Z[:, ~pos], axis=1) > 1e-12 * scale
-    return ~off & (g2 <= 1.0 + INSIDE_RTOL)
+    g = estimate.gauge(P)  # inf off the affine hull of a flat estimate
+    return g * g <= 1.0 + INSIDE_RTOL
 
 
 @functools.lru_cache(maxsize=64)
@@ -70,8 +67,10 @@ class SafeReachableSet:
 
     Raises
     ------
+    TypeError
+        If ``estimate`` is not a :class:`setmem.Ellipsoid`.
     ValueError
-        Naming the problem: not an Ellipsoid, dimension not 2 or 3, wrong
+        Naming the problem: dimension not 2 or 3, wrong
         array shape, NaN/inf entries, a pursuer inside or on the estimate
         (with its index), or two coincident pursuers (with their indices).
         Coincident pursuers are rejected rather than merged because the
@@ -94,7 +93,7 @@ class SafeReachableSet:
 
     def __init__(self, estimate, pursuers):
         if not isinstance(estimate, Ellipsoid):
-            raise ValueError(f"estimate must be a setmem.Ellipsoid, got {type(estimate).__name__}")
+            raise TypeError(f"estimate must be a setmem.Ellipsoid, got {type(estimate).__name__}")
         d = estimate.dim
         if d not in (2, 3):
             raise ValueError(f"the estimate must be 2-D or 3-D, got dimension {d}")

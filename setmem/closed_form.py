@@ -31,16 +31,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from .ellipsoid import Ellipsoid, guarded
+from .ellipsoid import RANK_EPS, Ellipsoid, guarded
 from .errors import EmptyIntersectionError
-from .quadric import Constraint
+from .quadric import AffineEquality, Constraint
 
-__all__ = ["minkowski_pair", "intersection_pair", "CRITERIA"]
+__all__ = ["minkowski_pair", "intersection_pair", "restrict_to_affine", "CRITERIA"]
 
 CRITERIA = ("volume", "trace")
 _EPS = np.finfo(float).eps
 _ZOOM_POINTS = 129
 _ZOOM_ROUNDS = 3
+#: a shape is used to whiten the other when its eigenvalue ratio exceeds this
+_WHITEN_RCOND = 1e-12
 _UNIT_GRID = np.linspace(0.0, 1.0, _ZOOM_POINTS)
 
 
@@ -77,13 +79,14 @@ def minkowski_parameter(Q1, Q2, criterion="volume"):
     if criterion == "trace":
         return p_trace
     n = Q1.shape[0]
+    w1, V1 = np.linalg.eigh(Q1)
     w2, V2 = np.linalg.eigh(Q2)
-    w1 = np.linalg.eigvalsh(Q1)
-    if w2[0] > 1e-12 * w2[-1]:
-        lam = _generalised_eigenvalues(Q1, w2, V2)
-    elif w1[0] > 1e-12 * w1[-1]:
-        # swap the roles: (1+1/p) Q1 + (1+p) Q2 = p'-family of (Q2, Q1) with p' = 1/p
-        return 1.0 / minkowski_parameter(Q2, Q1, "volume")
+    # whiten by a well-conditioned shape; the family is symmetric under
+    # (Q1, Q2, p) -> (Q2, Q1, 1/p), so either one will do (decided once: no recursion)
+    if w2[0] > _WHITEN_RCOND * w2[-1]:
+        lam, swapped = _generalised_eigenvalues(Q1, w2, V2), False
+    elif w1[0] > _WHITEN_RCOND * w1[-1]:
+        lam, swapped = _generalised_eigenvalues(Q2, w1, V1), True
     else:
         return _minkowski_singular(Q1, Q2, p_trace)
     lam_max = max(float(lam[-1]), 1e-300)
@@ -95,7 +98,7 @@ def minkowski_parameter(Q1, Q2, criterion="volume"):
         return np.sum(np.log(lam + p), axis=1) + n * (np.log1p(p[:, 0]) - logp)
 
     logp, _ = _zoom_minimize(logdet, lo, hi)
-    return float(np.exp(logp))
+    return float(np.exp(-logp if swapped else logp))
 
 
 def _generalised_eigenvalues(Q1, w2, V2):
@@ -128,7 +131,8 @@ def minkowski_pair(E1, E2, criterion="volume"):
         return Ellipsoid._trusted(c, Q2)
     p = (t1 / t2) ** 0.5 if criterion == "trace" else minkowski_parameter(Q1, Q2, criterion)
     a, b = 1.0 + 1.0 / p, 1.0 + p
-    return guarded(c, a * Q1 + b * Q2, trace=a * t1 + b * t2, fresh=True)
+    cs = max(float(np.abs(E1.center).max()), float(np.abs(E2.center).max()))
+    return guarded(c, a * Q1 + b * Q2, trace=a * t1 + b * t2, fresh=True, center_scale=cs)
 
 
 # ----------------------------------------------------------------------------
@@ -221,3 +225,54 @@ def intersection_pair(E, other, criterion="volume"):
     M = L @ V
     basis = None if r == E.dim else E.eig[1][:, E.eig[0] > 0]
     return guarded(E.center + M @ uc, (M * (k / x)) @ M.T, basis)
+
+
+#: relative residual above which an affine equality misses a flat set's hull
+_AFFINE_RTOL = 1e-9
+
+
+def restrict_to_affine(E, eq):
+    """``E ∩ {x | M x = b}`` exactly (a flat ellipsoid), for an :class:`AffineEquality`.
+
+    With ``E = {c + L u | |u| <= 1}``, ``A = M L`` and the minimum-norm
+    solution ``u0 = A^+ (b - M c)``, the solutions are ``u = u0 + N w``
+    (``N`` a basis of the null space of ``A``, orthogonal to ``u0``), so
+    ``|u|^2 = |u0|^2 + |w|^2`` and the intersection is
+    ``E(c + L u0, rho^2 (L N)(L N)^T)`` with ``rho^2 = 1 - |u0|^2``.
+
+    Raises
+    ------
+    EmptyIntersectionError
+        If ``rho^2 < 0`` or the plane misses the affine hull of ``E``.
+    """
+    L = E.outer_frame()
+    rhs = eq.b - eq.M @ E.center
+    scale = float(np.abs(eq.b).max(initial=0.0)) + float(np.abs(eq.M).max(initial=0.0)) * (
+        float(np.abs(E.center).max()) + float(np.sqrt(E.eig[0][-1]))
+    )
+    if L.shape[1] == 0:
+        if np.abs(rhs).max(initial=0.0) > _AFFINE_RTOL * max(scale, 1e-300):
+            raise EmptyIntersectionError("the point does not satisfy the equality constraint")
+        return E
+    A = eq.M @ L
+    U, S, Vt = np.linalg.svd(A, full_matrices=True)
+    rank = int(np.sum(S > RANK_EPS * max(A.shape) * _EPS * (S[0] if len(S) else 0.0)))
+    g = U.T @ rhs
+    if np.abs(g[rank:]).max(initial=0.0) > _AFFINE_RTOL * max(scale, 1e-300):
+        raise EmptyIntersectionError("the affine constraint misses the set's affine hull")
+    u0 = Vt[:rank].T @ (g[:rank] / S[:rank])
+    rho2 = 1.0 - float(u0 @ u0)
+    if rho2 < -_AFFINE_RTOL:
+        raise EmptyIntersectionError(f"the affine constraint misses the set (|u0|^2 - 1 = {-rho2:.3g})")
+    LN = L @ Vt[rank:].T
+    # rounding allowance of rho^2 (it is 1 minus a computed square)
+    rho2 = max(rho2, 0.0) + 8 * _EPS
+    return guarded(E.center + L @ u0, rho2 * (LN @ LN.T), basis=_orthonormal(LN))
+
+
+def _orthonormal(M):
+    """An orthonormal basis of the column space of ``M`` (``(n, k)``)."""
+    if M.shape[1] == 0:
+        return M
+    U, S, _ = np.linalg.svd(M, full_matrices=False)
+    return U[:, S > RANK_EPS * max(M.shape) * _EPS * S[0]]

@@ -24,14 +24,23 @@ __all__ = ["Ellipsoid"]
 SYMMETRY_RTOL = 1e-9
 #: An eigenvalue below ``-PSD_RTOL * max|eigenvalue|`` makes a shape indefinite.
 PSD_RTOL = 1e-10
-#: Eigenvalues below ``RANK_RTOL * max eigenvalue`` are treated as exact zeros.
-RANK_RTOL = 1e-13
+#: Eigenvalues up to ``RANK_EPS * d * eps * max eigenvalue`` (the eigen-solver's own
+#: error) are treated as exact zeros; anything larger is a real, if thin, axis.
+RANK_EPS = 8.0
+#: A point off a flat set's affine hull by more than ``HULL_EPS * eps * (|c| + size)``
+#: is outside (round-off allowance of the hull test).
+HULL_EPS = 64.0
 #: Outer bounds are inflated by ``ROUNDING_GUARD * d * eps * trace(Q)`` (see :func:`guarded`).
 ROUNDING_GUARD = 16.0
 _EPS = float(np.finfo(float).eps)
 
 
-def guarded(center, Q, basis=None, trace=None, fresh=False):
+def rank_tolerance(w_max, d):
+    """Eigenvalues ``<=`` this are round-off zeros of a ``d x d`` PSD matrix."""
+    return RANK_EPS * d * _EPS * max(float(w_max), 0.0)
+
+
+def guarded(center, Q, basis=None, trace=None, fresh=False, center_scale=None):
     """An ellipsoid slightly larger than ``E(center, Q)``, robust to rounding.
 
     A shape matrix stored in floating point fixes its small eigenvalues only
@@ -40,15 +49,23 @@ def guarded(center, Q, basis=None, trace=None, fresh=False):
     points to fall outside a computed outer bound.  Every outer bound is
     therefore returned as ``Q + delta * I`` (or ``Q + delta * basis basis^T``
     on the range of a flat one), ``delta = ROUNDING_GUARD * d * eps * tr Q``:
-    a relative change of ~1e-14 for ordinary shapes.  ``trace`` may be
-    passed when the caller knows it; ``fresh=True`` hands over newly made
-    float arrays (no copies).
+    a relative change of ~1e-14 for ordinary shapes.
+
+    The centre is rounded too, by about ``eps * |c|`` (``center_scale``: the
+    largest input centre entry, default ``|center|``): every semi-axis also
+    grows by ``rho = ROUNDING_GUARD * eps * center_scale``, i.e. ``delta``
+    gains ``2 rho sqrt(tr Q) + rho^2``.  This matters far from the origin
+    (a 1e-4 ball at 1e6).  ``trace`` may be passed when the caller knows it;
+    ``fresh=True`` hands over newly made float arrays (no copies).
     """
     if not fresh:
         Q = np.array(Q, dtype=float)  # a private copy, modified in place
         center = np.array(center, dtype=float)
     d = Q.shape[0]
-    delta = ROUNDING_GUARD * d * _EPS * float(Q.trace() if trace is None else trace)
+    tr = float(Q.trace() if trace is None else trace)
+    cs = float(np.abs(center).max()) if center_scale is None else center_scale
+    rho = ROUNDING_GUARD * _EPS * cs
+    delta = ROUNDING_GUARD * d * _EPS * tr + rho * (2.0 * math.sqrt(max(tr, 0.0)) + rho)
     if basis is None:
         Q.flat[:: d + 1] += delta
     else:
@@ -95,8 +112,8 @@ class Ellipsoid:
     -----
     The arrays are stored read-only; operations return new ellipsoids.  The
     shape is symmetrised, ``(Q + Q^T)/2``, after the symmetry check.
-    Eigenvalues within round-off of zero (``|lambda| <= RANK_RTOL *
-    lambda_max``) are treated as exact zeros.
+    Eigenvalues within the eigen-solver's round-off of zero
+    (:func:`rank_tolerance`, ``8 d eps lambda_max``) are treated as exact zeros.
 
     Examples
     --------
@@ -133,7 +150,7 @@ class Ellipsoid:
                 f"shape must be positive semidefinite (smallest eigenvalue {w[0]:.3g}, "
                 f"largest {w[-1]:.3g})"
             )
-        w = np.where(w <= RANK_RTOL * wmax, 0.0, w)
+        w = np.where(w <= rank_tolerance(wmax, d), 0.0, w)
         self._center = _readonly(c)
         self._shape = _readonly(Q)
         self._eig = (_readonly(w), _readonly(V))
@@ -161,6 +178,8 @@ class Ellipsoid:
     def ball(cls, center, radius):
         """Euclidean ball ``{x | |x - center| <= radius}``."""
         c = _as_vector(center, "center")
+        if np.ndim(radius) != 0:
+            raise ValueError(f"radius must be a scalar, got shape {np.shape(radius)}")
         r = float(radius)
         if not math.isfinite(r) or r < 0:
             raise ValueError(f"radius must be finite and >= 0, got {radius!r}")
@@ -210,7 +229,7 @@ class Ellipsoid:
         if self._eig is None:
             w, V = np.linalg.eigh(self._shape)
             wmax = max(float(w[-1]), 0.0)
-            w = np.where(w <= RANK_RTOL * wmax, 0.0, w)
+            w = np.where(w <= rank_tolerance(wmax, len(w)), 0.0, w)
             self._eig = (_readonly(w), _readonly(V))
         return self._eig
 
@@ -270,9 +289,9 @@ class Ellipsoid:
         if not np.all(pos):
             # off-hull offsets, relative to the set's size (round-off allowance)
             size = math.sqrt(float(w[-1])) if w[-1] > 0 else 0.0
-            scale = max(size, float(np.max(np.abs(self._center))), 1e-300)
+            scale = size + float(np.max(np.abs(self._center))) + np.max(np.abs(X), axis=1)
             off = np.sqrt(np.sum(Z[:, ~pos] ** 2, axis=1))
-            g2 = np.where(off > 1e-12 * scale, np.inf, g2)
+            g2 = np.where(off > HULL_EPS * _EPS * scale, np.inf, g2)
         g = np.sqrt(g2)
         return float(g[0]) if single else g
 
@@ -289,6 +308,9 @@ class Ellipsoid:
         -------
         bool or ndarray of bool, shape (m,)
         """
+        tol = float(tol)
+        if not tol >= 0:
+            raise ValueError(f"tol must be a number >= 0, got {tol!r}")
         g = self.gauge(x)
         return bool(g * g <= 1.0 + tol) if np.ndim(g) == 0 else (g * g <= 1.0 + tol)
 
@@ -345,9 +367,12 @@ class Ellipsoid:
                 raise ValueError(f"A must be a (k, {self.dim}) matrix, got shape {A.shape}")
             if not np.all(np.isfinite(A)):
                 raise ValueError("A contains NaN or infinite entries")
-            c, Q = A @ c, A @ Q @ A.T
+            with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported below
+                c, Q = A @ c, A @ Q @ A.T
         if b is not None:
             c = c + _as_vector(b, "b", c.shape[0])
+        if not (np.all(np.isfinite(c)) and np.all(np.isfinite(Q))):
+            raise ValueError("the affine image overflows (non-finite centre or shape)")
         return Ellipsoid._trusted(c, Q)
 
     def translate(self, b):
@@ -359,7 +384,11 @@ class Ellipsoid:
         f = float(factor)
         if not math.isfinite(f) or f < 0:
             raise ValueError(f"factor must be finite and >= 0, got {factor!r}")
-        return Ellipsoid._trusted(self._center, (f * f) * self._shape)
+        with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported below
+            Q = (f * f) * self._shape
+        if not np.all(np.isfinite(Q)):
+            raise ValueError(f"scaling by {factor!r} overflows the shape")
+        return Ellipsoid._trusted(self._center, Q)
 
     def __rmatmul__(self, A):
         return self.affine(A=A)
@@ -385,11 +414,15 @@ class Ellipsoid:
         to the set's own measure, also for degenerate shapes).
         """
         rng = np.random.default_rng(rng)
-        d = self.dim
-        g = rng.standard_normal((int(n), d))
+        L = self.outer_frame() if self.is_degenerate else self.sqrt_shape
+        r = L.shape[1]
+        if r == 0:
+            return np.tile(self._center, (int(n), 1))
+        # uniform in the r-dimensional unit ball (r = rank: uniform on a flat set too)
+        g = rng.standard_normal((int(n), r))
         g /= np.linalg.norm(g, axis=1, keepdims=True)
-        u = g * rng.random((int(n), 1)) ** (1.0 / d)
-        return self._center + u @ self.sqrt_shape.T
+        u = g * rng.random((int(n), 1)) ** (1.0 / r)
+        return self._center + u @ L.T
 
     def sample_boundary(self, n, rng):
         """``n`` points drawn uniformly (surface measure) from the boundary, ``(n, d)``.
@@ -447,10 +480,13 @@ class Ellipsoid:
         )
 
     def __hash__(self):
-        return hash((self._center.tobytes(), self._shape.tobytes()))
+        # + 0.0 maps -0.0 to 0.0, so that equal ellipsoids hash alike
+        return hash(((self._center + 0.0).tobytes(), (self._shape + 0.0).tobytes()))
 
     def isclose(self, other, rtol=1e-9, atol=0.0):
         """True when centres and shapes agree within ``rtol``/``atol`` (numpy ``allclose``)."""
+        if not isinstance(other, Ellipsoid):
+            raise TypeError(f"isclose compares two Ellipsoids, got {type(other).__name__}")
         return (
             self.dim == other.dim
             and np.allclose(self._center, other._center, rtol=rtol, atol=atol)

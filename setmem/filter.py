@@ -98,8 +98,8 @@ class SetMembershipFilter:
     def predict_update(self, disturbance, measurements, A=None, B=None):
         """Fused step (one SDP with ``method="sdp"``), see :func:`setmem.predict_update`.
 
-        ``prior`` is not separately formed by the fused SDP; it is set to the
-        ordinary prediction only for inspection when the method is a closed form.
+        The fused SDP never forms the predicted set, so ``prior`` is left as it
+        was; ``posterior`` and ``estimate`` are the new set.
         """
         try:
             new = predict_update(self.estimate, disturbance, measurements, A=A, B=B, method=self.method)
@@ -114,7 +114,13 @@ class SetMembershipFilter:
         if noise is None:
             if isinstance(y, Measurement):
                 return [y]
-            return list(y)
+            items = list(y) if isinstance(y, (list, tuple)) else [y]
+            if not items or not all(isinstance(m, (Measurement, tuple, list)) for m in items):
+                raise TypeError(
+                    "update(y, noise, C=None) needs the noise set; or pass a list of "
+                    "Measurement(y, noise, C) / (y, noise[, C]) tuples"
+                )
+            return items
         return [Measurement(y, noise, C)]
 
     def __repr__(self):

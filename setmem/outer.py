@@ -21,10 +21,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .closed_form import intersection_pair, minkowski_pair
-from .ellipsoid import Ellipsoid, guarded
+from .closed_form import intersection_pair, minkowski_pair, restrict_to_affine
+from .ellipsoid import RANK_EPS, Ellipsoid, guarded
 from .errors import EmptyIntersectionError, SolverFallbackWarning
-from .quadric import Constraint
+from .quadric import AffineEquality, Constraint
 from .sdp import outer_image_problem
 
 __all__ = [
@@ -42,6 +42,8 @@ METHODS = ("sdp", "volume", "trace")
 _ALMOST_RTOL = 1e-6
 #: A set this much thinner than the base moves the intersection SDP to a better-scaled frame.
 _THIN_SWITCH = 1e3
+#: relative inflation of the kept axes when round-off-level directions are folded back in
+_FOLD_EPS = 1e-8
 
 
 class Measurement(NamedTuple):
@@ -115,7 +117,9 @@ def _measurement_constraint(meas, n, k=0, default_C=None):
         C = np.eye(n)
     else:
         C = _matrix(meas.C, m, n, f"measurement {k}: C")
-    return Constraint.from_measurement(y, meas.noise, C)
+    eq = AffineEquality.of_measurement(y, meas.noise, C)
+    con = Constraint.from_measurement(y, meas.noise, C)
+    return [con] if eq is None else [con, eq]
 
 
 def _measurements(measurements, n, default_C=None):
@@ -123,7 +127,12 @@ def _measurements(measurements, n, default_C=None):
         isinstance(measurements, tuple) and len(measurements) in (2, 3) and isinstance(measurements[1], Ellipsoid)
     ):
         measurements = [measurements]
-    quads = [_measurement_constraint(mk, n, k, default_C) for k, mk in enumerate(measurements)]
+    if not isinstance(measurements, (list, tuple)):
+        raise TypeError(
+            f"measurements must be a Measurement, a (y, noise[, C]) tuple or a list of them, "
+            f"got {type(measurements).__name__}"
+        )
+    quads = [part for k, mk in enumerate(measurements) for part in _measurement_constraint(mk, n, k, default_C)]
     if not quads:
         raise ValueError("need at least one measurement")
     return quads
@@ -131,16 +140,41 @@ def _measurements(measurements, n, default_C=None):
 
 # ----------------------------------------------------------------------------
 # the SDP route
-def _frame(T, t):
-    """Whitening frame of the image ``T z + t``: returns ``(W, B)`` with ``T = B W T``.
+def _frame(T):
+    """Whitening frame of the image ``T z``.
 
-    ``S = T T^T = U diag(sigma) U^T``; on its range, ``W = diag(sigma^-1/2) U^T``
-    normalises the image to unit scale and ``B = U diag(sigma^1/2)`` maps back.
+    With the SVD ``T = U diag(s) V^T`` (accurate for small singular values,
+    unlike an eigen-decomposition of ``T T^T``) and ``U_r`` the directions
+    with ``s`` above round-off, ``W = diag(1/s_r) U_r^T`` normalises the image
+    to unit scale and ``B = U_r diag(s_r)`` maps back.
+
+    Returns
+    -------
+    W, B, Ur : the frame and its basis
+    Ud, s_dropped : basis of the dropped directions and their largest singular
+        value (their extent per unit of ``|z|``; folded back in by the caller)
     """
-    sigma, U = np.linalg.eigh(T @ T.T)
-    keep = sigma > 1e-13 * max(float(sigma[-1]), 0.0)
-    Ur, sr = U[:, keep], np.sqrt(sigma[keep])
-    return (Ur / sr).T, Ur * sr, Ur
+    U, s, _ = np.linalg.svd(T, full_matrices=True)
+    s_all = np.zeros(T.shape[0])
+    s_all[: len(s)] = s
+    keep = s_all > RANK_EPS * max(T.shape) * np.finfo(float).eps * (s_all[0] if len(s) else 0.0)
+    Ur, sr = U[:, keep], s_all[keep]
+    Ud = U[:, ~keep]
+    return (Ur / sr).T, Ur * sr, Ur, Ud, float(s_all[~keep].max(initial=0.0))
+
+
+def _fold_in(Q, Ud, s_dropped, z_radius):
+    """Add the dropped directions' extent ``s_dropped * z_radius`` back to ``Q``.
+
+    The image is inside ``E_kept + (ball of radius rho in span(Ud))`` with
+    orthogonal parts; ``(1 + eps') Q_kept + (1 + 1/eps') rho^2 Ud Ud^T``
+    contains that sum (the gauges add up to at most 1) at a relative cost of
+    ``eps'`` on the kept axes.
+    """
+    rho2 = (s_dropped * z_radius) ** 2
+    if rho2 == 0.0 or Ud.shape[1] == 0:
+        return Q
+    return (1.0 + _FOLD_EPS) * Q + (1.0 + 1.0 / _FOLD_EPS) * rho2 * (Ud @ Ud.T)
 
 
 def certified_image(T, constraints, tau):
@@ -176,18 +210,21 @@ def certified_image(T, constraints, tau):
     return T @ z0, kappa_safe * (TW @ TW.T), kappa
 
 
-def _sdp_outer_image(T, t, constraints, fallback, fallback_name="the closed form"):
+def _sdp_outer_image(T, t, constraints, fallback, fallback_name="the closed form", z_radius=1.0):
     """Outer ellipsoid of ``{T z + t | |H_k z + h_k| <= 1 for all k}`` by the S-procedure SDP.
 
     ``fallback()`` returns the closed-form answer (used, with a warning, when
-    the solver does not certify optimality).
+    the solver does not certify optimality).  ``z_radius`` bounds ``|z|`` on
+    the feasible set (sqrt of the number of unit-ball blocks).
     """
-    W, B, basis = _frame(T, t)
+    W, B, basis, Ud, s_dropped = _frame(T)
     r = W.shape[0]
     if r == T.shape[0]:
         basis = None  # full-dimensional: guard with the identity
-    if r == 0:  # the image is a single point
-        return Ellipsoid.point(t)
+    elif s_dropped > 0:
+        basis = None  # the dropped directions are folded back in: guard everything
+    if r == 0:  # the image is a single point (up to the folded-in round-off)
+        return guarded(t, _fold_in(np.zeros((len(t), len(t))), Ud, s_dropped, z_radius))
     Tn = W @ T
     problem = outer_image_problem(T.shape[1], r, len(constraints))
     res = problem.solve(Tn, [c.as_quadric() for c in constraints])
@@ -196,14 +233,14 @@ def _sdp_outer_image(T, t, constraints, fallback, fallback_name="the closed form
         raise EmptyIntersectionError(f"the sets do not intersect (S-procedure certificate kappa = {cert[2]:.3g})")
     if res.optimal and cert is not None:
         y0, Sy, _ = cert
-        return guarded(t + B @ y0, B @ Sy @ B.T, basis)
+        return guarded(t + B @ y0, _fold_in(B @ Sy @ B.T, Ud, s_dropped, z_radius), basis)
     closed = fallback()  # may raise EmptyIntersectionError, which is then the answer
     if cert is not None and res.status == "optimal_inaccurate":
         # Any tau >= 0 gives a guaranteed bound.  Clarabel stops "almost
         # solved" when the optimum sits on the boundary tau_k = 0 (a redundant
         # set); the better of the two guaranteed answers is returned, with a
         # warning only if the SDP's is clearly worse than the closed form.
-        candidate = guarded(t + B @ cert[0], B @ cert[1] @ B.T, basis)
+        candidate = guarded(t + B @ cert[0], _fold_in(B @ cert[1] @ B.T, Ud, s_dropped, z_radius), basis)
         if candidate.volume <= closed.volume * (1.0 + _ALMOST_RTOL):
             return candidate if candidate.volume <= closed.volume else closed
     warnings.warn(
@@ -264,7 +301,7 @@ def minkowski_sum(E1, E2, *more, method="sdp"):
     def fallback():
         return minkowski_sum(*sets, method="volume")
 
-    return _sdp_outer_image(T, t, constraints, fallback)
+    return _sdp_outer_image(T, t, constraints, fallback, z_radius=math.sqrt(len(frames)))
 
 
 def _intersection_sdp(base, cons, fallback):
@@ -304,10 +341,22 @@ def intersection(E1, E2, *more, method="sdp"):
     _check_method(method)
     sets = [E1, E2, *more]
     _check_ellipsoids(sets)
-    return _intersect(sets[0], [Constraint.from_ellipsoid(E) for E in sets[1:]], method)
+    # the flattest set is the base: it is handled exactly in its own frame
+    k = min(range(len(sets)), key=lambda i: sets[i].rank)
+    others = sets[:k] + sets[k + 1 :]
+    parts = [Constraint.from_ellipsoid(E) for E in others]
+    parts += [eq for eq in (AffineEquality.of_ellipsoid(E) for E in others) if eq is not None]
+    return _intersect(sets[k], parts, method)
 
 
-def _intersect(base, quads, method):
+def _intersect(base, parts, method):
+    """``base ∩ parts``: affine equalities first (exactly), then the constraints."""
+    for eq in (p for p in parts if isinstance(p, AffineEquality)):
+        base = restrict_to_affine(base, eq)
+    quads = [p for p in parts if isinstance(p, Constraint)]
+    if not quads:
+        return base
+
     def pairwise(criterion):
         out = base
         for q in quads:
@@ -390,8 +439,9 @@ def predict_update(E, disturbance, measurements, A=None, B=None, method="sdp", C
         # fused answer is then never worse than predicting and updating
         return _intersect(predict(E, disturbance, A, B, "sdp"), quads, "sdp")
 
-    if m == 0 or np.linalg.matrix_rank(T) < E.dim:
-        # a flat prediction: the intersection route works in the prediction's own frame
+    if m == 0 or np.linalg.matrix_rank(T) < E.dim or any(isinstance(q, AffineEquality) for q in quads):
+        # a flat prediction, or an exact (flat-noise) measurement: the intersection
+        # route works in the prediction's own frame and applies equalities exactly
         return _intersect(predict(E, disturbance, A, B, "sdp"), quads, "sdp")
     rE = LE.shape[1]
     constraints = []
@@ -399,6 +449,6 @@ def predict_update(E, disturbance, measurements, A=None, B=None, method="sdp", C
         constraints.append(_ball_constraint(m, slice(0, rE)))
     if LW.shape[1]:
         constraints.append(_ball_constraint(m, slice(rE, m)))
-    constraints += [c.pullback(T, t) for c in quads]
-    return _sdp_outer_image(T, t, constraints, fallback, "predict then update (two SDPs)")
+    constraints += [c.pullback(T, t) for c in quads if isinstance(c, Constraint)]
+    return _sdp_outer_image(T, t, constraints, fallback, "predict then update (two SDPs)", math.sqrt(2.0))
 

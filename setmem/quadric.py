@@ -84,3 +84,32 @@ class Constraint:
             X = X - self.anchor
         R = X @ self.H.T + self.h
         return np.sum(R * R, axis=1) - 1.0
+
+
+@dataclass(frozen=True)
+class AffineEquality:
+    """``{x | M x = b}``: what a flat set says in its flat directions.
+
+    A flat ellipsoid ``E(c, Q)`` lies in ``{x | N^T (x - c) = 0}`` (``N`` the
+    null space of ``Q``); a measurement whose noise set is flat gives
+    ``N_v^T (y - v0 - C x) = 0``.  :class:`Constraint` drops these directions
+    (a superset); intersections apply them exactly
+    (:func:`setmem.closed_form.restrict_to_affine`).
+    """
+
+    M: np.ndarray
+    b: np.ndarray
+
+    @classmethod
+    def of_ellipsoid(cls, E):
+        """The affine hull of a flat ``E``, or ``None`` if ``E`` is full-dimensional."""
+        w, V = E.eig
+        N = V[:, w == 0]
+        return None if N.shape[1] == 0 else cls(N.T, N.T @ E.center)
+
+    @classmethod
+    def of_measurement(cls, y, noise, C):
+        """``N_v^T (y - v0 - C x) = 0`` for a flat noise set, or ``None``."""
+        w, V = noise.eig
+        N = V[:, w == 0]
+        return None if N.shape[1] == 0 else cls(N.T @ C, N.T @ (y - noise.center))

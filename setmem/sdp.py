@@ -21,7 +21,8 @@ takes ``z = (u_E, u_W)`` and pulls each measurement back to ``z``.
 ``X = sum tau_k P_k`` is positive definite it is the ellipsoid
 ``{(z - z0)^T X (z - z0) <= kappa}``, ``z0 = X^-1 sum tau_k q_k``,
 ``kappa = z0^T X z0 - sum tau_k s_k``, and its image ``T Z_tau`` contains the
-true set.  We return that image, computed in closed form from the solver's
+true set.  :func:`setmem.outer.certified_image` returns that image, computed
+in closed form (from the SVD of the stacked factors) from the solver's
 multipliers: at the optimum it equals the SDP's ellipsoid, and a solver that
 stops at its tolerance can only make it slightly larger, never wrong.
 ``kappa < 0`` certifies that the constraints have no common point.
@@ -60,7 +61,6 @@ __all__ = [
     "OuterImageSDP",
     "FastOuterImageSDP",
     "outer_image_problem",
-    "certified_image",
     "SDPResult",
     "BACKENDS",
     "clarabel_status",
@@ -367,34 +367,3 @@ def outer_image_problem(m, r, K, backend="clarabel"):
     raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
 
 
-def certified_image(T, quadrics, tau):
-    """The ellipsoid ``T Z_tau`` (see module doc) as ``(center, shape)`` in ``R^r``.
-
-    Returns ``None`` when ``sum tau_k P_k`` is not positive definite, and
-    raises nothing: ``kappa < 0`` (empty constraint set) is returned as a
-    negative ``kappa`` for the caller to report, i.e. the result is
-    ``(center, shape, kappa)``.
-    """
-    m = T.shape[1]
-    X = np.zeros((m, m))
-    bq = np.zeros(m)
-    s = 0.0
-    scale = 0.0
-    for tk, (P, q, sk) in zip(tau, quadrics):
-        X += tk * P
-        bq += tk * q
-        s += tk * sk
-        scale += tk * (1.0 + abs(sk))
-    X = 0.5 * (X + X.T)
-    try:
-        Lc = np.linalg.cholesky(X)
-    except np.linalg.LinAlgError:
-        return None
-    if np.min(np.diag(Lc)) <= 1e-12 * np.max(np.diag(Lc)):
-        return None
-    z0 = np.linalg.solve(X, bq)
-    kappa = float(z0 @ bq - s)
-    # rounding allowance on kappa, so that the outer bound holds in floating point
-    kappa_safe = kappa + 16 * np.finfo(float).eps * (abs(float(z0 @ bq)) + scale)
-    W = np.linalg.solve(Lc, T.T)  # Lc^-1 T^T, so T X^-1 T^T = W^T W
-    return T @ z0, kappa_safe * (W.T @ W), kappa

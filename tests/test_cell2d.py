@@ -331,7 +331,7 @@ def test_bad_inputs_raise_clear_errors():
         SafeReachableSet(E, [[3.0, 0.0], [-2.0, 2.0], [1.0, 0.0]])  # on the boundary
     with pytest.raises(ValueError, match="pursuers 0 and 2 coincide"):
         SafeReachableSet(E, [[3.0, 0.0], [-2.0, 2.0], [3.0, 0.0]])
-    with pytest.raises(ValueError, match="setmem.Ellipsoid"):
+    with pytest.raises(TypeError, match="setmem.Ellipsoid"):
         SafeReachableSet(([0.0, 0.0], np.eye(2)), good)
     with pytest.raises(ValueError, match="2-D or 3-D"):
         SafeReachableSet(Ellipsoid(np.zeros(4), np.eye(4)), np.ones((3, 4)) * 5)

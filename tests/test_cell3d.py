@@ -349,3 +349,70 @@ def test_quadratic_triangles_are_exact_for_a_point_and_converge():
     mu, S, P = _config(4)
     ref = Cell3D(mu, S, P, level=6, order=1).area
     assert abs(Cell3D(mu, S, P, level=3, order=2).area - ref) < abs(Cell3D(mu, S, P, level=4).area - ref)
+
+
+#: Default mesh (quadratic triangles on the true ownership curves) against an
+#: independent reference: flat triangles with the linear cut at levels 5 and
+#: 6, Richardson-extrapolated for their O(h^2) error.  Measured ~1e-5 (volume)
+#: and ~1e-4 (flux); the flat level-4 mesh with the linear cut has ~1e-3.
+DEFAULT_VOLUME_RTOL = 2e-4
+DEFAULT_FLUX_RTOL = 1e-3
+
+
+@pytest.mark.parametrize("seed,kind", [(5, "generic"), (6, "disc"), (8, "segment")])
+def test_default_mesh_matches_extrapolated_flat_meshes(seed, kind):
+    mu, S, P = _config(seed, 6, kind)
+    coarse, fine = (Cell3D(mu, S, P, level=k, order=1, exact_crossings=False) for k in (5, 6))
+    vol = (4.0 * fine.area - coarse.area) / 3.0
+    flux = (4.0 * fine.flux() - coarse.flux()) / 3.0
+    cell = Cell3D(mu, S, P)
+    assert cell.area == pytest.approx(vol, rel=DEFAULT_VOLUME_RTOL)
+    for method in ("explicit", "implicit"):
+        err = np.abs(cell.flux(method) - flux).max() / np.abs(flux).max()
+        assert err <= DEFAULT_FLUX_RTOL
+
+
+def _cut_vertex_gaps(cell):
+    """Relative gap of the two largest kappa at the mesh's cut vertices."""
+    m = cell._mesh
+    n_base = len(icosphere(cell.level + (cell.order == 2))[0])
+    corners = m["elems"][:, :3]
+    cut = np.unique(corners[corners >= n_base])  # vertices added by the cuts
+    k = np.sort(m["kappa"][cut], axis=1)
+    return (k[:, -1] - k[:, -2]) / k[:, -1]
+
+
+@pytest.mark.parametrize("kind", ["generic", "disc", "segment"])
+@pytest.mark.parametrize("order", [1, 2])
+def test_cut_vertices_lie_on_the_true_ownership_curves(kind, order):
+    """exact_crossings: kappa_a = kappa_b at the cut vertices, not only in the linear model."""
+    mu, S, P = _config(15, 8, kind)
+    exact = _cut_vertex_gaps(Cell3D(mu, S, P, level=3, order=order))
+    linear = _cut_vertex_gaps(Cell3D(mu, S, P, level=3, order=order, exact_crossings=False))
+    assert len(exact) == len(linear) > 50      # same topology of the cut
+    assert np.median(exact) < 1e-5 and np.median(exact) < 1e-2 * np.median(linear)
+    assert np.percentile(exact, 90) < 1e-4
+    # one root iteration: a few crossings near the rim of a flat set, where
+    # kappa has a kink along the edge, converge slowly, but still improve
+    assert np.max(exact) < 0.5 * np.max(linear)
+
+
+@pytest.mark.parametrize("kind", ["generic", "disc", "segment"])
+@pytest.mark.parametrize("order,exact", [(1, True), (1, False), (2, True), (2, False)])
+def test_mesh_is_closed_for_every_option(kind, order, exact):
+    """Moved crossings are shared by both triangles of an edge: still watertight."""
+    mu, S, P = _config(15, 8, kind)
+    cell = Cell3D(mu, S, P, level=3, order=order, exact_crossings=exact)
+    V, T, _ = cell.mesh()
+    A = 0.5 * np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]])
+    assert np.linalg.norm(A.sum(axis=0)) <= 1e-12 * np.linalg.norm(A, axis=1).sum()
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_point_estimate_stays_exact_with_either_order(order):
+    mu, _, P = _config(9, 8)
+    vol, faces = _voronoi(mu, P)
+    cell = Cell3D(mu, np.zeros((3, 3)), P, order=order)
+    assert cell.area == pytest.approx(vol, rel=VORONOI_EXACT_RTOL)
+    exact = _voronoi_flux(mu, P, faces)
+    np.testing.assert_allclose(cell.flux(), exact, atol=VORONOI_EXACT_RTOL * np.abs(exact).max() * 10)
