@@ -50,7 +50,8 @@ def _zoom_minimize(fun, lo, hi):
     """Minimise a unimodal ``fun`` (vectorised over a grid) on ``[lo, hi]``.
 
     Each round evaluates ``_ZOOM_POINTS`` points and keeps the two cells
-    around the best one: the bracket shrinks by 64x a round (to ~1e-6 in 3 rounds).
+    around the best one: the bracket shrinks by 64x a round (to ~1e-6 in 3 rounds;
+    two rounds were measured 1e-8 short of a dense scan for thin Minkowski sums).
     Returns ``(argmin, min)``; ``min`` is ``inf`` when ``fun`` is nowhere finite.
     """
     best_x, best_v = lo, np.inf
@@ -131,8 +132,9 @@ def minkowski_pair(E1, E2, criterion="volume"):
         return Ellipsoid._trusted(c, Q2)
     p = (t1 / t2) ** 0.5 if criterion == "trace" else minkowski_parameter(Q1, Q2, criterion)
     a, b = 1.0 + 1.0 / p, 1.0 + p
-    cs = max(float(np.abs(E1.center).max()), float(np.abs(E2.center).max()))
-    return guarded(c, a * Q1 + b * Q2, trace=a * t1 + b * t2, fresh=True, center_scale=cs)
+    cs = max(map(abs, E1._center.tolist() + E2._center.tolist()))  # plain floats: faster for d <= 3
+    # a Q1 + b Q2 is exactly symmetric (entrywise operations on symmetric matrices)
+    return guarded(c, a * Q1 + b * Q2, trace=a * t1 + b * t2, fresh=True, center_scale=cs, symmetric=True)
 
 
 # ----------------------------------------------------------------------------

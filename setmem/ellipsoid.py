@@ -40,7 +40,7 @@ def rank_tolerance(w_max, d):
     return RANK_EPS * d * _EPS * max(float(w_max), 0.0)
 
 
-def guarded(center, Q, basis=None, trace=None, fresh=False, center_scale=None):
+def guarded(center, Q, basis=None, trace=None, fresh=False, center_scale=None, symmetric=False):
     """An ellipsoid slightly larger than ``E(center, Q)``, robust to rounding.
 
     A shape matrix stored in floating point fixes its small eigenvalues only
@@ -56,7 +56,8 @@ def guarded(center, Q, basis=None, trace=None, fresh=False, center_scale=None):
     grows by ``rho = ROUNDING_GUARD * eps * center_scale``, i.e. ``delta``
     gains ``2 rho sqrt(tr Q) + rho^2``.  This matters far from the origin
     (a 1e-4 ball at 1e6).  ``trace`` may be passed when the caller knows it;
-    ``fresh=True`` hands over newly made float arrays (no copies).
+    ``fresh=True`` hands over newly made float arrays (no copies);
+    ``symmetric=True`` says ``Q`` is exactly symmetric already.
     """
     if not fresh:
         Q = np.array(Q, dtype=float)  # a private copy, modified in place
@@ -70,7 +71,7 @@ def guarded(center, Q, basis=None, trace=None, fresh=False, center_scale=None):
         Q.flat[:: d + 1] += delta
     else:
         Q += delta * (basis @ basis.T)
-    return Ellipsoid._trusted(center, Q, copy=False)
+    return Ellipsoid._trusted(center, Q, copy=False, symmetric=symmetric)
 
 
 def _as_vector(x, name, dim=None):
@@ -156,17 +157,19 @@ class Ellipsoid:
         self._eig = (_readonly(w), _readonly(V))
 
     @classmethod
-    def _trusted(cls, center, shape, eig=None, copy=True):
+    def _trusted(cls, center, shape, eig=None, copy=True, symmetric=False):
         """Build without validation: for results that are PSD by construction.
 
-        ``copy=False`` takes ownership of fresh float arrays (no copies).
+        ``copy=False`` takes ownership of fresh float arrays (no copies);
+        ``symmetric=True`` skips the symmetrisation of an exactly symmetric shape.
         """
         self = object.__new__(cls)
         c = np.array(center, dtype=float) if copy else center
         c.flags.writeable = False
         Q = np.array(shape, dtype=float) if copy else shape
-        Q += Q.T
-        Q *= 0.5
+        if not symmetric:
+            Q += Q.T
+            Q *= 0.5
         Q.flags.writeable = False
         self._center, self._shape = c, Q
         self._eig = None if eig is None else (_readonly(eig[0]), _readonly(eig[1]))

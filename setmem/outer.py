@@ -342,18 +342,23 @@ def intersection(E1, E2, *more, method="sdp"):
     sets = [E1, E2, *more]
     _check_ellipsoids(sets)
     # the flattest set is the base: it is handled exactly in its own frame
-    k = min(range(len(sets)), key=lambda i: sets[i].rank)
+    flat = [E.eig[0][0] == 0 for E in sets]
+    k = min(range(len(sets)), key=lambda i: sets[i].rank) if any(flat) else 0
     others = sets[:k] + sets[k + 1 :]
     parts = [Constraint.from_ellipsoid(E) for E in others]
-    parts += [eq for eq in (AffineEquality.of_ellipsoid(E) for E in others) if eq is not None]
+    if any(flat):
+        parts += [eq for eq in (AffineEquality.of_ellipsoid(E) for E in others) if eq is not None]
     return _intersect(sets[k], parts, method)
 
 
 def _intersect(base, parts, method):
     """``base ∩ parts``: affine equalities first (exactly), then the constraints."""
-    for eq in (p for p in parts if isinstance(p, AffineEquality)):
-        base = restrict_to_affine(base, eq)
-    quads = [p for p in parts if isinstance(p, Constraint)]
+    quads = []
+    for p in parts:
+        if isinstance(p, AffineEquality):
+            base = restrict_to_affine(base, p)
+        else:
+            quads.append(p)
     if not quads:
         return base
 
