@@ -78,6 +78,9 @@ from __future__ import annotations
 import functools
 
 import numpy as np
+
+from setmem.ellipsoid import rank_tolerance
+from setmem.projection import secular_multiplier
 from scipy.spatial import ConvexHull, QhullError
 
 try:  # share the facade's exception when it exists
@@ -103,12 +106,6 @@ CROSSING_ITERATIONS = 1
 CREASE_ITERATIONS = 0
 #: Barycentric step of the finite-difference Jacobian at triple junctions.
 JUNCTION_FD_STEP = 1e-6
-#: Newton steps of the closest-point multiplier: relative step size at which
-#: the iteration stops, and the iteration cap.
-SECULAR_RTOL = 1e-12
-SECULAR_MAX_ITER = 100
-#: Eigenvalues below this fraction of the largest are exact zeros (as in setmem).
-RANK_RTOL = 1e-13
 
 
 # ----------------------------------------------------------------------
@@ -281,63 +278,6 @@ def _clip_polygons(G, c):
         side[rows] = cand_side[r2, order]
         cnt[rows] = np.minimum(np.count_nonzero(flag, axis=1), L)
     return lam, cnt, side
-
-
-def _secular_multiplier(w, Z):
-    """Positive root ``t`` of ``phi(t) = sum_j w_j z_j^2 / (w_j + t)^2 = 1`` per row.
-
-    The closest point of ``E`` to ``mu + z`` (eigenframe) is
-    ``w_j z_j / (w_j + t)``.  This is the safeguarded Newton iteration of
-    :func:`setmem.projection.secular_multiplier` (on ``phi^{-1/2} - 1``,
-    bracket ``max(0, h - w_max) <= t <= h``, ``h^2 = sum_j w_j z_j^2``)
-    with a stopping rule that suits a whole mesh of points: it stops when
-    every Newton step is below ``SECULAR_RTOL`` relative (after such a step
-    of a quadratically convergent iteration the error is at round-off), and
-    a Newton step onto the end of the bracket is accepted.  With setmem's
-    strict bracket test, a converged point whose step rounds to zero after
-    it became a bracket end is bisected back to the bracket's middle and
-    re-converges; on an icosphere that costs ~20 instead of ~5 iterations,
-    a third of the cell's run time.
-
-    Parameters
-    ----------
-    w : ndarray, shape (3,)
-        Non-negative eigenvalues of ``Sigma`` (ascending).
-    Z : ndarray, shape (m, 3)
-
-    Returns
-    -------
-    ndarray, shape (m,)
-        ``t``, zero where ``phi(0) <= 1`` (over a flat face).
-    """
-    pos = w > 0
-    t = np.zeros(len(Z))
-    wp, Zp = w[pos], Z[:, pos]
-    active = np.sum(Zp**2 / wp, axis=1) > 1.0
-    if not np.any(active):
-        return t
-    A = wp * Zp[active] ** 2
-    hi = np.sqrt(np.sum(A, axis=1))
-    lo = np.maximum(hi - wp[-1], 0.0)
-    x = 0.5 * (lo + hi)
-    for _ in range(SECULAR_MAX_ITER):
-        den = wp + x[:, None]
-        phi = np.sum(A / den**2, axis=1)
-        dphi = -2.0 * np.sum(A / den**3, axis=1)
-        F = phi**-0.5 - 1.0
-        # F increases in t: shrink the bracket by the sign of F
-        lo = np.where(F < 0, x, lo)
-        hi = np.where(F > 0, x, hi)
-        new = x - F / (-0.5 * phi**-1.5 * dphi)
-        # inclusive: a converged point whose step rounds to zero sits on its own
-        # bracket end; a strict test would send it back to the bracket's middle
-        new = np.where((new >= lo) & (new <= hi), new, 0.5 * (lo + hi))
-        done = np.abs(new - x) <= SECULAR_RTOL * x
-        x = new
-        if np.all(done):
-            break
-    t[active] = x
-    return t
 
 
 def _parabola_root(xs, ys, s):
@@ -520,7 +460,7 @@ class Cell3D:
             raise ValueError(f"order must be 1 (flat) or 2 (quadratic triangles), got {order!r}")
         w, V = np.linalg.eigh(0.5 * (self.shape + self.shape.T))
         wmax = max(float(w[-1]), 0.0)
-        self._w = np.where(w <= RANK_RTOL * wmax, 0.0, w)
+        self._w = np.where(w <= rank_tolerance(wmax, 3), 0.0, w)  # setmem's round-off zero
         self._V = V
         self._R = 2.0 * np.sqrt(wmax)  # radius of the parametrising sphere
         self._P = (self.pursuers - self.center) @ V  # pursuers in the eigenframe
@@ -539,7 +479,7 @@ class Cell3D:
             return np.zeros_like(U), U
         w = self._w
         Z = self._R * U
-        t = _secular_multiplier(w, Z)
+        t = secular_multiplier(w, Z)
         pos = w > 0
         A = np.zeros_like(Z)
         A[:, pos] = w[pos] * Z[:, pos] / (w[pos] + t[:, None])  # zero on null axes

@@ -30,7 +30,9 @@ import numpy as np
 __all__ = ["closest_point", "secular_multiplier"]
 
 _NEWTON_MAX_ITER = 100
-_NEWTON_RTOL = 4e-16
+#: Stop once a Newton step is this small relative to t: the iteration converges
+#: quadratically, so the point after such a step is exact to round-off.
+_NEWTON_RTOL = 1e-12
 # The optimum is flat along the boundary, so the solution is only accurate to
 # ~sqrt(gap): solve at a robust and at a tight gap and keep the better point
 # (a tight solve sometimes stalls short of its target).
@@ -80,13 +82,13 @@ def secular_multiplier(w, Z):
         # F increases in t: shrink the bracket by the sign of F
         lo = np.where(F < 0, x, lo)
         hi = np.where(F > 0, x, hi)
-        step = F / dF
-        new = x - step
-        outside = ~((new > lo) & (new < hi))
-        new = np.where(outside, 0.5 * (lo + hi), new)
+        new = x - F / dF
+        # inclusive: a converged point whose step rounds to zero sits on its own
+        # bracket end, and must not be sent back to the bracket's middle
+        new = np.where((new >= lo) & (new <= hi), new, 0.5 * (lo + hi))
         done = np.abs(new - x) <= _NEWTON_RTOL * np.maximum(x, 1e-300)
         x = new
-        if np.all(done | (hi - lo <= _NEWTON_RTOL * hi)):
+        if np.all(done):
             break
     t[active] = x
     return t
@@ -131,9 +133,9 @@ def closest_point_single(E, q):
             else:
                 break
             new = x - F / (-0.5 * phi**-1.5 * dphi)
-            if not lo < new < hi:
+            if not lo <= new <= hi:
                 new = 0.5 * (lo + hi)
-            if abs(new - x) <= _NEWTON_RTOL * x or hi - lo <= _NEWTON_RTOL * hi:
+            if abs(new - x) <= _NEWTON_RTOL * x:
                 x = new
                 break
             x = new
