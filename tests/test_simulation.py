@@ -168,9 +168,7 @@ def test_capture_radius_boundary_case(start, expected):
 
 
 def test_capture_at_time_zero():
-    """A scenario that starts captured: reported at t = 0 (or rejected), not one step later.
-
-    """
+    """A scenario that starts captured: reported at t = 0 (or rejected), not one step later."""
     e = np.zeros(2)
     P = np.array([[4.0, 0.0], [0.0, 20.0], [-20.0, 0.0], [0.0, -20.0]])
     sc = Scenario(e, P, Ellipsoid.ball(e, 1.0))
@@ -305,9 +303,7 @@ def test_theorem1_with_control_substeps():
 
 
 def test_substep_capture_time_matches_the_record():
-    """With substeps the episode stops mid-interval: the last record's time must be the capture time.
-
-    """
+    """With substeps the episode stops mid-interval: the last record's time must be the capture time."""
     cfg = PursuitConfig(dt=1.0, substeps=10, max_steps=40)
     r = simulate(SCENARIOS_2D[0], "area_max", cfg, rng=0)
     assert r.captured
@@ -322,18 +318,14 @@ def test_substeps_validation(substeps):
 
 
 def test_max_area_increase_keeps_unbounded_steps():
-    """``area_increase = inf`` (the move unbounded the cell) is the worst Theorem 1 violation.
-
-    """
+    """``area_increase = inf`` (the move unbounded the cell) is the worst Theorem 1 violation."""
     r = simulate(SCENARIOS_2D[0], "stationary", PursuitConfig(max_steps=3), rng=0)
     r.area_increase[:] = [-0.1, np.inf, np.nan]
     assert r.max_area_increase == np.inf
 
 
 def test_unbounding_move_is_recorded_as_inf(monkeypatch):
-    """A pursuer move that unbounds the cell (``_area_increase -> inf``) must reach ``area_increase``.
-
-    """
+    """A pursuer move that unbounds the cell (``_area_increase -> inf``) must reach ``area_increase``."""
     import pursuit.simulation as sim
 
     monkeypatch.setattr(sim, "_area_increase", lambda *a, **k: float("inf"))
