@@ -11,7 +11,6 @@ PASS/MISS.  The machine is shared: medians of many batches, not means.
 from __future__ import annotations
 
 import argparse
-import math
 import statistics
 import sys
 import time

@@ -31,9 +31,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .ellipsoid import RANK_EPS, Ellipsoid, guarded
+from .ellipsoid import Ellipsoid, guarded, rank_tolerance
 from .errors import EmptyIntersectionError
-from .quadric import AffineEquality, Constraint
+from .quadric import Constraint
 
 __all__ = ["minkowski_pair", "intersection_pair", "restrict_to_affine", "CRITERIA"]
 
@@ -189,9 +189,8 @@ def intersection_pair(E, other, criterion="volume"):
     h_perp2 = float(g_all[p:] @ g_all[p:])
     sg = np.zeros(r)
     sg[:p] = S[:p] * g[:p]
-    V = Vt.T
-    omega = (L @ V) ** 2 if criterion == "trace" else None
-    omega = omega.sum(axis=0) if omega is not None else None
+    M = L @ Vt.T  # x = c + M u' in the diagonalising frame u' = V^T u
+    omega = (M**2).sum(axis=0) if criterion == "trace" else None  # |L V e_j|^2
     # X(1) = diag(gam) is singular for a strip: stay just inside lambda < 1 then
     lam_hi = 1.0 if gam.min() > 0 else 1.0 - 1e-12
     seen_negative = []
@@ -218,13 +217,12 @@ def intersection_pair(E, other, criterion="volume"):
         )
     if not np.isfinite(v):  # only a single point in common: k == 0 at the optimum
         lam = 0.0
-    x = 1.0 + lam * (gam - 1.0)
+    x = 1.0 + lam * gm1
     s = float(np.sum(g2 / x))
     k = 1.0 - lam * h_perp2 - lam * (1.0 - lam) * s
     # inflate k by a bound on its rounding error so the guarantee holds in floating point
     k += 8 * _EPS * (1.0 + lam * h_perp2 + lam * s)
     uc = -lam * sg / x
-    M = L @ V
     basis = None if r == E.dim else E.eig[1][:, E.eig[0] > 0]
     return guarded(E.center + M @ uc, (M * (k / x)) @ M.T, basis)
 
@@ -258,7 +256,7 @@ def restrict_to_affine(E, eq):
         return E
     A = eq.M @ L
     U, S, Vt = np.linalg.svd(A, full_matrices=True)
-    rank = int(np.sum(S > RANK_EPS * max(A.shape) * _EPS * (S[0] if len(S) else 0.0)))
+    rank = int(np.sum(S > rank_tolerance(S[0] if len(S) else 0.0, max(A.shape))))
     g = U.T @ rhs
     if np.abs(g[rank:]).max(initial=0.0) > _AFFINE_RTOL * max(scale, 1e-300):
         raise EmptyIntersectionError("the affine constraint misses the set's affine hull")
@@ -277,4 +275,4 @@ def _orthonormal(M):
     if M.shape[1] == 0:
         return M
     U, S, _ = np.linalg.svd(M, full_matrices=False)
-    return U[:, S > RANK_EPS * max(M.shape) * _EPS * S[0]]
+    return U[:, S > rank_tolerance(S[0], max(M.shape))]

@@ -22,7 +22,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .closed_form import intersection_pair, minkowski_pair, restrict_to_affine
-from .ellipsoid import RANK_EPS, Ellipsoid, guarded
+from .ellipsoid import Ellipsoid, guarded, rank_tolerance
 from .errors import EmptyIntersectionError, SolverFallbackWarning
 from .quadric import AffineEquality, Constraint
 from .sdp import outer_image_problem
@@ -157,7 +157,7 @@ def _frame(T):
     U, s, _ = np.linalg.svd(T, full_matrices=True)
     s_all = np.zeros(T.shape[0])
     s_all[: len(s)] = s
-    keep = s_all > RANK_EPS * max(T.shape) * np.finfo(float).eps * (s_all[0] if len(s) else 0.0)
+    keep = s_all > rank_tolerance(s_all[0] if len(s) else 0.0, max(T.shape))
     Ur, sr = U[:, keep], s_all[keep]
     Ud = U[:, ~keep]
     return (Ur / sr).T, Ur * sr, Ur, Ud, float(s_all[~keep].max(initial=0.0))
@@ -258,10 +258,6 @@ def _ball_constraint(m, block):
     return Constraint(H, np.zeros(H.shape[0]))
 
 
-def _frame_of(E):
-    return E.outer_frame()
-
-
 # ----------------------------------------------------------------------------
 # public operations
 def minkowski_sum(E1, E2, *more, method="sdp"):
@@ -287,7 +283,7 @@ def minkowski_sum(E1, E2, *more, method="sdp"):
             out = minkowski_pair(out, E, method)
         return out
     t = sum(E.center for E in sets)
-    frames = [_frame_of(E) for E in sets]
+    frames = [E.outer_frame() for E in sets]
     frames = [L for L in frames if L.shape[1] > 0]
     if len(frames) <= 1:  # at most one non-point summand: the sum is exact
         return Ellipsoid._trusted(t, sum(E.shape for E in sets))
@@ -312,7 +308,7 @@ def _intersection_sdp(base, cons, fallback):
     frame of the closed-form answer, where every set has moderate scale:
     interior-point solvers stall on data spanning many orders of magnitude.
     """
-    L = _frame_of(base)
+    L = base.outer_frame()
     if L.shape[1] == 0:
         return fallback()  # a point: the closed form decides membership exactly
     m = L.shape[1]
@@ -321,7 +317,7 @@ def _intersection_sdp(base, cons, fallback):
         constraints = [Constraint(np.eye(m), np.zeros(m))] + pulled
         return _sdp_outer_image(L, base.center, constraints, fallback)
     R = fallback()  # raises EmptyIntersectionError for disjoint sets
-    LR = _frame_of(R)
+    LR = R.outer_frame()
     if LR.shape[1] == 0:
         return R
     constraints = [c.pullback(LR, R.center) for c in (Constraint.from_ellipsoid(base), *cons)]
@@ -434,7 +430,7 @@ def predict_update(E, disturbance, measurements, A=None, B=None, method="sdp", C
     quads = _measurements(measurements, E.dim, default_C=C)
     if method != "sdp":
         return _intersect(predict(E, disturbance, A, B, method), quads, method)
-    LE, LW = _frame_of(E), _frame_of(disturbance)
+    LE, LW = E.outer_frame(), disturbance.outer_frame()
     T = np.hstack([A @ LE, B @ LW])
     t = A @ E.center + B @ disturbance.center
     m = T.shape[1]

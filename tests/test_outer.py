@@ -14,7 +14,6 @@ import warnings
 import numpy as np
 import pytest
 
-import setmem
 from setmem import (
     Ellipsoid,
     EmptyIntersectionError,
