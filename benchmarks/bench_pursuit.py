@@ -50,8 +50,9 @@ def _reference_area(dim, E, P):
     # independent of the default method (quadratic triangles on the true
     # ownership curves): flat triangles with the linear cut at levels 6 and 7,
     # Richardson-extrapolated for their O(h^2) error (~1e-6 relative)
-    coarse, fine = (Cell3D(E.center, E.shape, P, level=k, order=1, exact_crossings=False).area
-                    for k in (6, 7))
+    coarse, fine = (
+        Cell3D(E.center, E.shape, P, level=k, order=1, exact_crossings=False).area for k in (6, 7)
+    )
     return (4.0 * fine - coarse) / 3.0
 
 
@@ -90,8 +91,10 @@ def main(argv=None):
             continue
         t_target, e_target = TARGETS[dim]
         ok = med <= t_target and err <= e_target
-        print(f"{f'{dim}-D, {n} pursuers':<28}{med * 1e6:>10.0f}us{fast * 1e6:>10.0f}us"
-              f"{t_target * 1e6:>8.0f}us{err:>10.1e}{e_target:>8.0e}  {'PASS' if ok else 'MISS'}")
+        print(
+            f"{f'{dim}-D, {n} pursuers':<28}{med * 1e6:>10.0f}us{fast * 1e6:>10.0f}us"
+            f"{t_target * 1e6:>8.0f}us{err:>10.1e}{e_target:>8.0e}  {'PASS' if ok else 'MISS'}"
+        )
 
 
 if __name__ == "__main__":

@@ -35,8 +35,10 @@ def main(argv):
             times.append(time.perf_counter() - t0)
     print(run.stdout)
     med = statistics.median(times)
-    print(f"reproduce wall time: runs {[round(t, 1) for t in times]} s, median {med:.1f} s "
-          f"(target <= {TARGET_S:.0f} s: {'PASS' if med <= TARGET_S else 'MISS'})")
+    print(
+        f"reproduce wall time: runs {[round(t, 1) for t in times]} s, median {med:.1f} s "
+        f"(target <= {TARGET_S:.0f} s: {'PASS' if med <= TARGET_S else 'MISS'})"
+    )
 
 
 if __name__ == "__main__":

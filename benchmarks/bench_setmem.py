@@ -111,7 +111,9 @@ def fmt(t):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--budget", type=float, default=1.2, help="seconds of timing per operation (default 1.2)")
+    parser.add_argument(
+        "--budget", type=float, default=1.2, help="seconds of timing per operation (default 1.2)"
+    )
     parser.add_argument("--dims", type=int, nargs="+", default=[2, 3])
     args = parser.parse_args(argv)
     rows = []

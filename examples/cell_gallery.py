@@ -18,12 +18,12 @@ import pathlib
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from pursuit import AreaMinimizingPolicy, SafeReachableSet  # noqa: E402
-from pursuit.plotting import plot_cell  # noqa: E402
-from setmem import Ellipsoid  # noqa: E402
+from pursuit import AreaMinimizingPolicy, SafeReachableSet
+from pursuit.plotting import plot_cell
+from setmem import Ellipsoid
 
 
 def main(argv=None):
@@ -43,8 +43,10 @@ def main(argv=None):
     P4 = np.array([[2.4, 0.6], [-0.4, 2.5], [-2.3, -0.3], [0.6, -2.6]])
     fig, axes = plt.subplots(1, 2, figsize=(10, 5))
     policy = AreaMinimizingPolicy(v_max=1.0)
-    for ax, est, title in ((axes[0], Ellipsoid.point([0.0, 0.0]), "no uncertainty"),
-                           (axes[1], Ellipsoid([0.0, 0.0], [[1.4, 0.6], [0.6, 0.5]]), "with uncertainty")):
+    for ax, est, title in (
+        (axes[0], Ellipsoid.point([0.0, 0.0]), "no uncertainty"),
+        (axes[1], Ellipsoid([0.0, 0.0], [[1.4, 0.6], [0.6, 0.5]]), "with uncertainty"),
+    ):
         S = SafeReachableSet(est, P4)
         plot_cell(S, ax=ax, velocities=policy.velocities(S))
         ax.set_title(f"{title}: area = {S.area:.3g}")
@@ -54,7 +56,8 @@ def main(argv=None):
     try:
         E3 = Ellipsoid([0.0, 0.0, 0.0], np.diag([0.8, 0.4, 0.25]))
         P6 = np.vstack([2.2 * np.eye(3), -2.2 * np.eye(3)]) + 0.3 * np.array(
-            [[0, 1, 0], [0, 0, 1], [1, 0, 0], [0, -1, 0], [0, 0, -1], [-1, 0, 0]])
+            [[0, 1, 0], [0, 0, 1], [1, 0, 0], [0, -1, 0], [0, 0, -1], [-1, 0, 0]]
+        )
         S3 = SafeReachableSet(E3, P6)
     except ImportError as exc:  # the 3-D cell is optional
         print(f"skipping the 3-D figure: {exc}")

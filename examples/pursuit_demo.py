@@ -20,18 +20,20 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from pursuit.evaders import EVADERS  # noqa: E402
-from pursuit.figures import fig_snapshots  # noqa: E402
-from pursuit.scenarios import random_scenario  # noqa: E402
-from pursuit.simulation import FILTERS, POLICIES, PursuitConfig, simulate  # noqa: E402
+from pursuit.evaders import EVADERS
+from pursuit.figures import fig_snapshots
+from pursuit.scenarios import random_scenario
+from pursuit.simulation import FILTERS, POLICIES, PursuitConfig, simulate
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", type=Path, default=Path("out/demo"), help="output directory (default out/demo)")
+    parser.add_argument(
+        "--out", type=Path, default=Path("out/demo"), help="output directory (default out/demo)"
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--strategy", choices=sorted(EVADERS), default="area_max", help="evader strategy")
     parser.add_argument("--policy", choices=POLICIES, default="area_min", help="pursuer policy")
@@ -41,11 +43,17 @@ def main(argv=None):
     args = parser.parse_args(argv)
 
     scenario = random_scenario(args.seed)
-    config = PursuitConfig(max_steps=args.steps, filter=args.filter, policy=args.policy, substeps=args.substeps)
+    config = PursuitConfig(
+        max_steps=args.steps, filter=args.filter, policy=args.policy, substeps=args.substeps
+    )
     result = simulate(scenario, args.strategy, config, rng=np.random.default_rng(args.seed))
 
     d0, d1 = result.min_distance[0], result.min_distance[-1]
-    outcome = f"captured at t = {result.capture_time:g}" if result.captured else f"not captured in {result.steps} steps"
+    outcome = (
+        f"captured at t = {result.capture_time:g}"
+        if result.captured
+        else f"not captured in {result.steps} steps"
+    )
     print(f"{args.strategy} evader vs {args.policy} pursuers ({args.filter} filter): {outcome}")
     print(f"closest pursuer: {d0:.2f} -> {d1:.2f};  largest eigenvalue of Sigma: "
           f"{result.max_eig[0]:.2f} -> {result.max_eig[-1]:.3g}")  # fmt: skip

@@ -4,11 +4,19 @@ from .batch import BatchResult, run_batch
 from .policy import (
     AreaMinimizingPolicy,
     FluxStep,
-    InfeasibleStepError,
     PointVoronoiPolicy,
     PurePursuitPolicy,
 )
-from .reachable import SafeReachableSet, UnboundedCellError
+from .errors import (
+    InfeasibleStepError,
+    InvalidConfigurationError,
+    PursuitError,
+    PursuitWarning,
+    QuadratureWarning,
+    SolverAccuracyWarning,
+    UnboundedCellError,
+)
+from .reachable import SafeReachableSet
 from .scenarios import Scenario, ScenarioSpec, random_scenario, random_scenarios
 from .sensing import Sensing
 from .simulation import EpisodeResult, PursuitConfig, simulate

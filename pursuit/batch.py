@@ -23,7 +23,7 @@ from .evaders import EVADERS
 from .scenarios import Scenario
 from .simulation import EpisodeResult, PursuitConfig, simulate, with_overrides
 
-__all__ = ["EpisodeTask", "run_episode", "run_batch", "BatchResult", "summarize"]
+__all__ = ["BatchResult", "EpisodeTask", "run_batch", "run_episode", "summarize"]
 
 _STRATEGY_INDEX = {name: k for k, name in enumerate(sorted(EVADERS))}
 
@@ -40,7 +40,9 @@ class EpisodeTask:
     seed: int
 
     def rng(self):
-        return np.random.default_rng([int(self.seed), int(self.scenario_index), _STRATEGY_INDEX[self.strategy]])
+        return np.random.default_rng(
+            [int(self.seed), int(self.scenario_index), _STRATEGY_INDEX[self.strategy]]
+        )
 
 
 def run_episode(task):
@@ -88,12 +90,17 @@ class BatchResult:
         return [
             e
             for e in self.episodes
-            if (policy is None or e.meta["policy"] == policy) and (strategy is None or e.meta["strategy"] == strategy)
+            if (policy is None or e.meta["policy"] == policy)
+            and (strategy is None or e.meta["strategy"] == strategy)
         ]
 
     def summary(self, main_policy="area_min"):
         """The ``summary.json`` content: main policy per strategy, baselines, config."""
-        out = {"strategies": {}, "baselines": {}, "config": {**self.config.to_dict(), "seed": self.seed, **self.extra}}
+        out = {
+            "strategies": {},
+            "baselines": {},
+            "config": {**self.config.to_dict(), "seed": self.seed, **self.extra},
+        }
         for pol in self.policies:
             group = {s: summarize(self.select(pol, s)) for s in self.strategies}
             if pol == main_policy:

@@ -80,7 +80,7 @@ import numpy as np
 
 from setmem.ellipsoid import rank_tolerance
 
-from .reachable import UnboundedCellError
+from .errors import UnboundedCellError
 
 __all__ = ["Cell2D"]
 
@@ -173,8 +173,15 @@ class Cell2D:
 
     dim = 2
 
-    def __init__(self, center, shape, pursuers, gauss_nodes=GAUSS_NODES,
-                 subintervals=MIN_SUBINTERVALS, scan_points=SCAN_POINTS):
+    def __init__(
+        self,
+        center,
+        shape,
+        pursuers,
+        gauss_nodes=GAUSS_NODES,
+        subintervals=MIN_SUBINTERVALS,
+        scan_points=SCAN_POINTS,
+    ):
         self._gauss = int(gauss_nodes)
         self._subintervals = int(subintervals)
         self._scan_points = int(scan_points)
@@ -368,8 +375,8 @@ class Cell2D:
         T = np.concatenate([Tv, self._junctions, self._scan_T])
         # the scan's derivatives give the breakpoints' Hermite starting guesses
         K, dK = self._kappa(T, deriv=True)
-        self._scan_K = K[-self._scan_points:]
-        self._scan_dK = dK[-self._scan_points:]
+        self._scan_K = K[-self._scan_points :]
+        self._scan_dK = dK[-self._scan_points :]
         nv = Tv.size
         K = K[: nv + self._junctions.size]
         K[np.arange(nv), own] = -np.inf  # a pursuer never bounds its own limiting ray
@@ -427,8 +434,9 @@ class Cell2D:
         guess needs no accuracy guarantee (``_breakpoints`` is safeguarded).
         """
         out = []
-        for a, b, y0, y1, g0, g1 in zip(lo.tolist(), hi.tolist(), flo.tolist(), fhi.tolist(),
-                                        dlo.tolist(), dhi.tolist()):
+        for a, b, y0, y1, g0, g1 in zip(
+            lo.tolist(), hi.tolist(), flo.tolist(), fhi.tolist(), dlo.tolist(), dhi.tolist()
+        ):
             h = b - a
             d0, d1 = g0 * h, g1 * h
             # H(s) = y0 + d0 s + c2 s^2 + c3 s^3 on s in [0, 1]
@@ -475,8 +483,7 @@ class Cell2D:
         oa, ob = owner[change], owner[j]
         flo = K[change, oa] - K[change, ob]
         fhi = K[j, oa] - K[j, ob]
-        x0 = self._hermite_guess(lo, hi, flo, fhi, dK[change, oa] - dK[change, ob],
-                                 dK[j, oa] - dK[j, ob])
+        x0 = self._hermite_guess(lo, hi, flo, fhi, dK[change, oa] - dK[change, ob], dK[j, oa] - dK[j, ob])
         return lo, hi, x0, oa, ob, flo, fhi, int(owner[0])
 
     def _assemble_pieces(self, roots, right, owner0):
@@ -540,11 +547,11 @@ class Cell2D:
                 np.concatenate([oa[bad], c]),
                 np.concatenate([c, ob[bad]]),
             )
-            Ke = self._kappa(np.concatenate([lo[: c.size], hi[c.size:]]))
+            Ke = self._kappa(np.concatenate([lo[: c.size], hi[c.size :]]))
             fx = Kx[bad, oa[: c.size]] - Kx[bad, c]  # < 0
             j = np.arange(c.size)
-            flo = np.concatenate([Ke[j, oa[: c.size]] - Ke[j, c], Kx[bad, c] - Kx[bad, ob[c.size:]]])
-            fhi = np.concatenate([fx, Ke[j + c.size, c] - Ke[j + c.size, ob[c.size:]]])
+            flo = np.concatenate([Ke[j, oa[: c.size]] - Ke[j, c], Kx[bad, c] - Kx[bad, ob[c.size :]]])
+            fhi = np.concatenate([fx, Ke[j + c.size, c] - Ke[j + c.size, ob[c.size :]]])
         self._pieces = self._assemble_pieces(np.concatenate(roots), np.concatenate(right), owner0)
 
     @property
@@ -597,8 +604,7 @@ class Cell2D:
         q = a + r * n
         dq = da + dr * n + r * dn
         green = (np.conj(q - self._mu_c) * dq).imag
-        return dict(T=T, W=W, owner=owner, a=a, da=da, n=n, dn=dn, p=p, D=D, r=r, q=q,
-                    dq=dq, green=green)
+        return dict(T=T, W=W, owner=owner, a=a, da=da, n=n, dn=dn, p=p, D=D, r=r, q=q, dq=dq, green=green)
 
     def _split_pieces(self, pieces):
         """Split pieces into sub-intervals of at most ``period / subintervals``.
@@ -653,13 +659,13 @@ class Cell2D:
             return None, 0, None, brackets
         pieces0 = self._assemble_pieces(x0, ob, owner0)
         sub = self._split_pieces(pieces0)
-        nd = self._eval_nodes(*sub, extra_T=np.concatenate([x0, x0]),
-                              extra_owner=np.concatenate([oa, ob]))
+        nd = self._eval_nodes(*sub, extra_T=np.concatenate([x0, x0]), extra_owner=np.concatenate([oa, ob]))
         nb = x0.size
         M = nd["T"].size - 2 * nb
         # kappa of every pursuer at x0, from the frames already evaluated
-        Kx, dKx = self._kappa_of_frames(nd["a"][M:M + nb], nd["da"][M:M + nb],
-                                        nd["n"][M:M + nb], nd["dn"][M:M + nb], deriv=True)
+        Kx, dKx = self._kappa_of_frames(
+            nd["a"][M : M + nb], nd["da"][M : M + nb], nd["n"][M : M + nb], nd["dn"][M : M + nb], deriv=True
+        )
         idx = np.arange(nb)
         with np.errstate(divide="ignore", invalid="ignore"):
             delta = -(Kx[idx, oa] - Kx[idx, ob]) / (dKx[idx, oa] - dKx[idx, ob])
@@ -676,8 +682,8 @@ class Cell2D:
         if pieces[2].tolist() != pieces0[2].tolist():
             return None, 0, None, brackets
         self._pieces = pieces
-        nd["W"][M:M + nb] = delta
-        nd["W"][M + nb:] = -delta
+        nd["W"][M : M + nb] = delta
+        nd["W"][M + nb :] = -delta
         return nd, M, sub, brackets
 
     def _node_data(self):

@@ -78,20 +78,15 @@ from __future__ import annotations
 import functools
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
 from setmem.ellipsoid import rank_tolerance
 from setmem.projection import secular_multiplier
-from scipy.spatial import ConvexHull, QhullError
 
-try:  # share the facade's exception when it exists
-    from .reachable import UnboundedCellError
-except ImportError:  # pragma: no cover - depends on which modules exist
-
-    class UnboundedCellError(ValueError):
-        """The safe-reachable set is unbounded, so it has no finite size or flux."""
+from .errors import UnboundedCellError
 
 
-__all__ = ["Cell3D", "UnboundedCellError", "icosphere", "containment_margin"]
+__all__ = ["Cell3D", "containment_margin", "icosphere"]
 
 #: Default icosphere subdivision level (10 * 4**level + 2 vertices); with the
 #: default quadratic triangles its cost is that of flat ones at level 4.
@@ -136,14 +131,46 @@ def icosphere(level):
         raise ValueError(f"level must be >= 0, got {level}")
     g = (1.0 + 5.0**0.5) / 2.0
     v = np.array(
-        [[-1, g, 0], [1, g, 0], [-1, -g, 0], [1, -g, 0],
-         [0, -1, g], [0, 1, g], [0, -1, -g], [0, 1, -g],
-         [g, 0, -1], [g, 0, 1], [-g, 0, -1], [-g, 0, 1]], dtype=float)
+        [
+            [-1, g, 0],
+            [1, g, 0],
+            [-1, -g, 0],
+            [1, -g, 0],
+            [0, -1, g],
+            [0, 1, g],
+            [0, -1, -g],
+            [0, 1, -g],
+            [g, 0, -1],
+            [g, 0, 1],
+            [-g, 0, -1],
+            [-g, 0, 1],
+        ],
+        dtype=float,
+    )
     t = np.array(
-        [[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11],
-         [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
-         [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9],
-         [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]])
+        [
+            [0, 11, 5],
+            [0, 5, 1],
+            [0, 1, 7],
+            [0, 7, 10],
+            [0, 10, 11],
+            [1, 5, 9],
+            [5, 11, 4],
+            [11, 10, 2],
+            [10, 7, 6],
+            [7, 1, 8],
+            [3, 9, 4],
+            [3, 4, 2],
+            [3, 2, 6],
+            [3, 6, 8],
+            [3, 8, 9],
+            [4, 9, 5],
+            [2, 4, 11],
+            [6, 2, 10],
+            [8, 6, 7],
+            [9, 8, 1],
+        ]
+    )
     v /= np.linalg.norm(v, axis=1, keepdims=True)
     for _ in range(level):
         edges, inv = _edges(t)
@@ -151,12 +178,14 @@ def icosphere(level):
         mid /= np.linalg.norm(mid, axis=1, keepdims=True)
         m = len(v) + inv  # (T, 3): midpoint of side s
         v = np.vstack([v, mid])
-        t = np.concatenate([
-            np.column_stack([t[:, 0], m[:, 0], m[:, 2]]),
-            np.column_stack([t[:, 1], m[:, 1], m[:, 0]]),
-            np.column_stack([t[:, 2], m[:, 2], m[:, 1]]),
-            m,
-        ])
+        t = np.concatenate(
+            [
+                np.column_stack([t[:, 0], m[:, 0], m[:, 2]]),
+                np.column_stack([t[:, 1], m[:, 1], m[:, 0]]),
+                np.column_stack([t[:, 2], m[:, 2], m[:, 1]]),
+                m,
+            ]
+        )
     edges, inv = _edges(t)
     for arr in (v, t, edges, inv):
         arr.flags.writeable = False
@@ -304,11 +333,13 @@ def _parabola_root(xs, ys, s):
 
 def _cross(x, y):
     """Row-wise cross product of (m, 3) arrays (faster than ``np.cross``)."""
-    return np.column_stack([
-        x[:, 1] * y[:, 2] - x[:, 2] * y[:, 1],
-        x[:, 2] * y[:, 0] - x[:, 0] * y[:, 2],
-        x[:, 0] * y[:, 1] - x[:, 1] * y[:, 0],
-    ])
+    return np.column_stack(
+        [
+            x[:, 1] * y[:, 2] - x[:, 2] * y[:, 1],
+            x[:, 2] * y[:, 0] - x[:, 0] * y[:, 2],
+            x[:, 0] * y[:, 1] - x[:, 1] * y[:, 0],
+        ]
+    )
 
 
 # ----------------------------------------------------------------------
@@ -329,8 +360,9 @@ def _p2_basis(lam):
         ``l_i (2 l_i - 1)`` and ``4 l_i l_j``.
     """
     l0, l1, l2 = lam.T
-    N = np.column_stack([l0 * (2 * l0 - 1), l1 * (2 * l1 - 1), l2 * (2 * l2 - 1),
-                         4 * l0 * l1, 4 * l1 * l2, 4 * l2 * l0])
+    N = np.column_stack(
+        [l0 * (2 * l0 - 1), l1 * (2 * l1 - 1), l2 * (2 * l2 - 1), 4 * l0 * l1, 4 * l1 * l2, 4 * l2 * l0]
+    )
     z = np.zeros_like(l0)
     Ns = np.column_stack([1 - 4 * l0, 4 * l1 - 1, z, 4 * (l0 - l1), 4 * l2, -4 * l2])
     Nt = np.column_stack([1 - 4 * l0, z, 4 * l2 - 1, -4 * l1, 4 * l1, 4 * (l0 - l2)])
@@ -386,12 +418,16 @@ def _element_quadrature(data, elems):
     ``x`` (with ``a = 0``, ``n = x/|x|``), so the degree-4 rule integrates
     ``x . (x_s x x_t)`` (degree 4) and the fluxes (degree 3) exactly.
     """
-    X = data["q"][elems]                                   # (T, k, 3)
+    X = data["q"][elems]  # (T, k, 3)
     if elems.shape[1] == 3:
         A = 0.5 * _cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]) / 3.0
-        return {"x": X, "a": data["a"][elems], "n": data["n"][elems],
-                "J": np.broadcast_to(A[:, None, :], X.shape)}
-    x = _P2_N @ X                                          # (T, Q, 3)
+        return {
+            "x": X,
+            "a": data["a"][elems],
+            "n": data["n"][elems],
+            "J": np.broadcast_to(A[:, None, :], X.shape),
+        }
+    x = _P2_N @ X  # (T, Q, 3)
     xs, xt = _P2_NS @ X, _P2_NT @ X
     T, Q = x.shape[:2]
     J = _cross(xs.reshape(-1, 3), xt.reshape(-1, 3)).reshape(T, Q, 3)
@@ -492,7 +528,7 @@ class Cell3D:
         ``owner`` (m,) and ``r`` (m,).
         """
         a, n = self._bundle(U)
-        Pn = n @ self._P.T                               # p_i^T n
+        Pn = n @ self._P.T  # p_i^T n
         an = np.sum(a * n, axis=1)
         nsq = self._Psq[None, :] - 2.0 * (a @ self._P.T) + np.sum(a * a, axis=1)[:, None]
         kappa = 2.0 * (Pn - an[:, None]) / nsq
@@ -545,18 +581,18 @@ class Cell3D:
         out_e, out_o = [pure_e], [o[pure, 0]]
 
         Tm = tris[~pure]
-        K = kap[Tm]                                   # (M, 3 corners, N)
+        K = kap[Tm]  # (M, 3 corners, N)
         N = K.shape[2]
         polys, owners = [], []
         # the region of c can be nonempty only if c beats each d at some corner
         best = np.max(K[:, :, :, None] - K[:, :, None, :], axis=1)  # (M, c, d)
         best[:, np.arange(N), np.arange(N)] = 1.0
-        cand_all = np.all(best > 0.0, axis=2)                        # (M, c)
+        cand_all = np.all(best > 0.0, axis=2)  # (M, c)
         for c in range(N):
             idx = np.flatnonzero(cand_all[:, c])
             if idx.size == 0:
                 continue
-            G = K[idx, :, c:c + 1] - K[idx]           # kappa_c - kappa_d at corners
+            G = K[idx, :, c : c + 1] - K[idx]  # kappa_c - kappa_d at corners
             lam, cnt, side = _clip_polygons(G, c)
             keep = cnt >= 3
             polys.append((idx[keep], lam[keep], cnt[keep], side[keep]))
@@ -595,10 +631,11 @@ class Cell3D:
                 side_id[side_ok] = offset + np.arange(ns)
                 diag_id[diag_ok] = offset + ns + np.arange(nd)
                 offset += ns + nd
-                new_lam += [0.5 * (lam + lam[r2, nxt])[side_ok],
-                            0.5 * (lam[:, :1] + lam)[diag_ok]]
-                new_rows += [np.broadcast_to(idx[:, None], (M, L))[side_ok],
-                             np.broadcast_to(idx[:, None], (M, L))[diag_ok]]
+                new_lam += [0.5 * (lam + lam[r2, nxt])[side_ok], 0.5 * (lam[:, :1] + lam)[diag_ok]]
+                new_rows += [
+                    np.broadcast_to(idx[:, None], (M, L))[side_ok],
+                    np.broadcast_to(idx[:, None], (M, L))[diag_ok],
+                ]
                 # the midpoint of a piece of the cut c = d must lie on the true
                 # crease too: tag it with the pair (lo * N + hi) for the correction
                 crease = np.where(side < N, np.minimum(side, c) * N + np.maximum(side, c), -1)
@@ -608,9 +645,11 @@ class Cell3D:
                 cols = [vid[ok, 0], vid[ok, k], vid[ok, k + 1]]
                 if quadratic:
                     last = k + 1 == cnt[ok] - 1
-                    cols += [side_id[ok, 0] if k == 1 else diag_id[ok, k],
-                             side_id[ok, k],
-                             np.where(last, side_id[ok, k + 1], diag_id[ok, np.minimum(k + 1, L - 1)])]
+                    cols += [
+                        side_id[ok, 0] if k == 1 else diag_id[ok, k],
+                        side_id[ok, k],
+                        np.where(last, side_id[ok, k + 1], diag_id[ok, np.minimum(k + 1, L - 1)]),
+                    ]
                 out_e.append(np.column_stack(cols))
                 out_o.append(np.full(np.count_nonzero(ok), c))
         if new_lam:
@@ -668,29 +707,32 @@ class Cell3D:
         U0 = icosphere(self.level)[0]
         rows_all = np.concatenate([pp[0] for pp in polys])
         starts = np.cumsum([0] + [len(pp[0]) for pp in polys])
-        found = {"edge": [], "junc": []}   # (poly, row in poly, column, prev label, label, owner)
+        found = {"edge": [], "junc": []}  # (poly, row in poly, column, prev label, label, owner)
         for p, ((idx, lam, cnt, side), c) in enumerate(zip(polys, owners)):
             ar = np.arange(lam.shape[1])
             valid = ar[None, :] < cnt[:, None]
             prev = side[np.arange(len(idx))[:, None], np.where(ar == 0, cnt[:, None] - 1, ar - 1)]
             fresh = valid & (lam.max(axis=2) != 1.0)
-            for kind, mask in (("edge", fresh & ((prev >= N) != (side >= N))),
-                               ("junc", fresh & (prev < N) & (side < N))):
+            for kind, mask in (
+                ("edge", fresh & ((prev >= N) != (side >= N))),
+                ("junc", fresh & (prev < N) & (side < N)),
+            ):
                 i, j = np.nonzero(mask)
                 found[kind].append((np.full(i.size, p), i, j, prev[i, j], side[i, j], np.full(i.size, c)))
         ep, ei, ej, e1, e2, ec = [np.concatenate(x) for x in zip(*found["edge"])]
         jp, ji, jj, j1, j2, jc = [np.concatenate(x) for x in zip(*found["junc"])]
 
         # --- crossings on icosphere edges: unknown s per (edge, pair a < b)
-        r = rows_all[starts[ep] + ei]                        # triangle (row of Tm)
-        k_opp = np.where(e1 >= N, e1, e2) - N                # on the side lambda_k = 0
-        d = np.where(e1 >= N, e2, e1)                        # the other pursuer
-        ka, kb = (k_opp + 1) % 3, (k_opp + 2) % 3            # the edge's corners
+        r = rows_all[starts[ep] + ei]  # triangle (row of Tm)
+        k_opp = np.where(e1 >= N, e1, e2) - N  # on the side lambda_k = 0
+        d = np.where(e1 >= N, e2, e1)  # the other pursuer
+        ka, kb = (k_opp + 1) % 3, (k_opp + 2) % 3  # the edge's corners
         va, vb = Tm[r, ka], Tm[r, kb]
         lo, hi = np.minimum(va, vb), np.maximum(va, vb)
-        eid = Tedge[r, ka]                                   # side ka joins corners ka, ka + 1
-        _, efirst, einv = np.unique((eid * N + np.minimum(ec, d)) * N + np.maximum(ec, d),
-                                    return_index=True, return_inverse=True)
+        eid = Tedge[r, ka]  # side ka joins corners ka, ka + 1
+        _, efirst, einv = np.unique(
+            (eid * N + np.minimum(ec, d)) * N + np.maximum(ec, d), return_index=True, return_inverse=True
+        )
         lo_u, hi_u = lo[efirst], hi[efirst]
         ea, eb = np.minimum(ec, d)[efirst], np.maximum(ec, d)[efirst]
         g0, g1 = kap[lo_u, ea] - kap[lo_u, eb], kap[hi_u, ea] - kap[hi_u, eb]
@@ -705,8 +747,9 @@ class Cell3D:
         # --- triple junctions: unknown lambda per (triangle, triple a < b < e)
         r = rows_all[starts[jp] + ji]
         trip = np.sort(np.column_stack([jc, j1, j2]), axis=1)
-        _, jfirst, jinv = np.unique(((r * N + trip[:, 0]) * N + trip[:, 1]) * N + trip[:, 2],
-                                    return_index=True, return_inverse=True)
+        _, jfirst, jinv = np.unique(
+            ((r * N + trip[:, 0]) * N + trip[:, 1]) * N + trip[:, 2], return_index=True, return_inverse=True
+        )
         lam = np.array([polys[p][1][i, j] for p, i, j in zip(jp[jfirst], ji[jfirst], jj[jfirst])])
         lam = lam.reshape(-1, 3)
         ru, t3 = r[jfirst], trip[jfirst]
@@ -717,9 +760,13 @@ class Cell3D:
 
         ne, nj = len(s), len(ru)
         for _ in range(CROSSING_ITERATIONS):
-            lam3 = np.stack([lam, lam + dlam[0], lam + dlam[1]])        # (3, m, 3)
-            U = np.concatenate([(1.0 - s)[:, None] * U0[lo_u] + s[:, None] * U0[hi_u],
-                                np.einsum("pms,msk->pmk", lam3, X).reshape(-1, 3)])
+            lam3 = np.stack([lam, lam + dlam[0], lam + dlam[1]])  # (3, m, 3)
+            U = np.concatenate(
+                [
+                    (1.0 - s)[:, None] * U0[lo_u] + s[:, None] * U0[hi_u],
+                    np.einsum("pms,msk->pmk", lam3, X).reshape(-1, 3),
+                ]
+            )
             kappa = self._evaluate(_unit(U))["kappa"]
             ke, kj = kappa[:ne], kappa[ne:].reshape(3, nj, N)
             xs[2], ys[2] = s, ke[np.arange(ne), ea] - ke[np.arange(ne), eb]
@@ -731,7 +778,7 @@ class Cell3D:
                 det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
                 ds = (-J[:, 1, 1] * res[0, :, 0] + J[:, 0, 1] * res[0, :, 1]) / det
                 dt = (J[:, 1, 0] * res[0, :, 0] - J[:, 0, 0] * res[0, :, 1]) / det
-            ok = np.isfinite(ds) & np.isfinite(dt)          # (degenerate junction: keep it)
+            ok = np.isfinite(ds) & np.isfinite(dt)  # (degenerate junction: keep it)
             lam = lam + np.where(ok[:, None], np.column_stack([-ds - dt, ds, dt]), 0.0)
             lam = np.maximum(lam, 0.0)
             lam /= lam.sum(axis=1, keepdims=True)
@@ -780,14 +827,14 @@ class Cell3D:
         X = U0[Tm[ru]]
         ar = np.arange(len(ru))
         K = kap[Tm[ru]]
-        gc = K[ar, :, a] - K[ar, :, b]                          # gap at the corners
+        gc = K[ar, :, a] - K[ar, :, b]  # gap at the corners
         gs, gt = gc[:, 1] - gc[:, 0], gc[:, 2] - gc[:, 0]
         E1, E2 = X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]
         g11, g12, g22 = np.sum(E1 * E1, 1), np.sum(E1 * E2, 1), np.sum(E2 * E2, 1)
         det = g11 * g22 - g12 * g12
-        ds, dt = (g22 * gs - g12 * gt) / det, (g11 * gt - g12 * gs) / det   # metric gradient
+        ds, dt = (g22 * gs - g12 * gt) / det, (g11 * gt - g12 * gs) / det  # metric gradient
         v = np.column_stack([-ds - dt, ds, dt])
-        slope = ds * gs + dt * gt                               # d(gap)/dt along v (linear model)
+        slope = ds * gs + dt * gt  # d(gap)/dt along v (linear model)
         at = lambda t: np.einsum("ms,msk->mk", lam0 + t[:, None] * v, X)
         t_old, f_old = np.zeros(len(ru)), self._gap(at(np.zeros(len(ru))), a, b)
         t = -f_old / slope
@@ -823,8 +870,7 @@ class Cell3D:
         and ``p`` (m, 1, 3), the owning pursuer of each element.
         """
         m = self._mesh
-        return (m["x"][sel], m["a"][sel], m["n"][sel], m["J"][sel],
-                self._P[m["owner"][sel]][:, None, :])
+        return (m["x"][sel], m["a"][sel], m["n"][sel], m["J"][sel], self._P[m["owner"][sel]][:, None, :])
 
     def _triangle_terms(self, sel, method):
         """Per-element flux integrands of the owning pursuer, eigenframe.
@@ -841,7 +887,7 @@ class Cell3D:
         """
         x, a, n, J, p = self._quadrature(sel)
         if method == "explicit":
-            den = np.sum((p - a) * n, axis=2)                       # (p - a)^T n > 0
+            den = np.sum((p - a) * n, axis=2)  # (p - a)^T n > 0
             F = np.sum((p - x) * (np.sum(n * J, axis=2) / den)[:, :, None], axis=1)
         elif method == "implicit":
             wv = _unit(x - p)
@@ -940,5 +986,7 @@ class Cell3D:
         return self.center + m["q"] @ self._V.T, E, owner
 
     def __repr__(self):
-        return (f"Cell3D(bounded={self.bounded}, volume={self.area:.6g}, "
-                f"pursuers={len(self._P)}, level={self.level}, order={self.order})")
+        return (
+            f"Cell3D(bounded={self.bounded}, volume={self.area:.6g}, "
+            f"pursuers={len(self._P)}, level={self.level}, order={self.order})"
+        )

@@ -34,23 +34,45 @@ def _positive_int(text):
 
 
 def _parser():
-    p = argparse.ArgumentParser(prog="python -m pursuit", description="Uncertainty-aware multi-agent pursuit.")
+    p = argparse.ArgumentParser(
+        prog="python -m pursuit", description="Uncertainty-aware multi-agent pursuit."
+    )
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("reproduce", help="run the paper's experiments and write the summary and figures")
     r.add_argument("--out", type=Path, required=True, help="output directory")
-    r.add_argument("--scenarios", type=_positive_int, default=100, help="number of random scenarios (default 100)")
-    r.add_argument("--seed", type=int, default=0, help="root seed (default 0)")
-    r.add_argument("--filter", choices=FILTERS, default="volume", help="set-membership filter (default: volume)")
-    r.add_argument("--sensing", choices=SENSING_MODES, default="shared", help="one shared or one per pursuer")
-    r.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
-    r.add_argument("--dim", type=int, choices=(2, 3), default=2)
-    r.add_argument("--pursuers", type=_positive_int, default=None, help="number of pursuers (default 4 in 2-D, 6 in 3-D)")
-    r.add_argument("--max-steps", type=_positive_int, default=300, help="step limit of an episode (a timeout)")
     r.add_argument(
-        "--fallback", choices=POLICIES[1:], default="point_voronoi",
+        "--scenarios", type=_positive_int, default=100, help="number of random scenarios (default 100)"
+    )
+    r.add_argument("--seed", type=int, default=0, help="root seed (default 0)")
+    r.add_argument(
+        "--filter", choices=FILTERS, default="volume", help="set-membership filter (default: volume)"
+    )
+    r.add_argument("--sensing", choices=SENSING_MODES, default="shared", help="one shared or one per pursuer")
+    r.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=os.cpu_count() or 1,
+        help="worker processes (default: all cores)",
+    )
+    r.add_argument("--dim", type=int, choices=(2, 3), default=2)
+    r.add_argument(
+        "--pursuers", type=_positive_int, default=None, help="number of pursuers (default 4 in 2-D, 6 in 3-D)"
+    )
+    r.add_argument(
+        "--max-steps", type=_positive_int, default=300, help="step limit of an episode (a timeout)"
+    )
+    r.add_argument(
+        "--fallback",
+        choices=POLICIES[1:],
+        default="point_voronoi",
         help="what area_min pursuers do when their cell is undefined or unbounded",
     )
-    r.add_argument("--substeps", type=_positive_int, default=1, help="control steps per measurement (default 1, the paper)")
+    r.add_argument(
+        "--substeps",
+        type=_positive_int,
+        default=1,
+        help="control steps per measurement (default 1, the paper)",
+    )
     r.add_argument("--noise-factor", type=float, default=0.1, help="noise radius per unit distance")
     r.add_argument("--noise-draw", choices=NOISE_DRAWS, default="mixed")
     r.add_argument("--axis-range", type=float, nargs=2, default=(1.0, 5.0), help="initial estimate semi-axes")
@@ -115,7 +137,13 @@ def _run(args, spec, config, out, t0):
     scenarios = random_scenarios(args.scenarios, args.seed, spec)
     policies = ("area_min",) if args.no_baselines else POLICIES
     batch = run_batch(
-        scenarios, PAPER_STRATEGIES, policies, config, seed=args.seed, workers=args.workers, progress=not args.quiet
+        scenarios,
+        PAPER_STRATEGIES,
+        policies,
+        config,
+        seed=args.seed,
+        workers=args.workers,
+        progress=not args.quiet,
     )
     batch.extra.update(scenario_spec=spec.__dict__ | {"max_tries": spec.max_tries}, scenarios=args.scenarios)
     summary = batch.summary()
@@ -137,7 +165,9 @@ def _figures(batch, out, dim):
     if dim == 2:
         # the longest captured run of the worst-case evader shows the most
         run = max(
-            (e for e in main if e.meta["strategy"] == "area_max"), key=lambda e: (e.captured, e.steps), default=main[0]
+            (e for e in main if e.meta["strategy"] == "area_max"),
+            key=lambda e: (e.captured, e.steps),
+            default=main[0],
         )
         fig_snapshots(run, out / "fig10.png")
         animate_episode(run, out / "episode.gif")

@@ -28,7 +28,7 @@ from setmem import Ellipsoid
 
 from .reachable import SafeReachableSet
 
-__all__ = ["EVADERS", "make_evader", "largest_gap_direction"]
+__all__ = ["EVADERS", "largest_gap_direction", "make_evader"]
 
 
 def _unit(v):
@@ -143,7 +143,13 @@ class StraightLineEvader(_Evader):
 
 EVADERS = {
     cls.name: cls
-    for cls in (AreaMaximizingEvader, LargestGapEvader, RandomWalkEvader, StationaryEvader, StraightLineEvader)
+    for cls in (
+        AreaMaximizingEvader,
+        LargestGapEvader,
+        RandomWalkEvader,
+        StationaryEvader,
+        StraightLineEvader,
+    )
 }
 
 

@@ -19,7 +19,14 @@ import numpy as np
 
 from setmem import Ellipsoid
 
-__all__ = ["fig_distance", "fig_max_eig", "fig_snapshots", "animate_episode", "plot_episode", "STRATEGY_COLOURS"]
+__all__ = [
+    "STRATEGY_COLOURS",
+    "animate_episode",
+    "fig_distance",
+    "fig_max_eig",
+    "fig_snapshots",
+    "plot_episode",
+]
 
 #: colours of the paper's three evader strategies (Figs. 8, 9)
 STRATEGY_COLOURS = {"area_max": "tab:red", "largest_gap": "tab:green", "random_walk": "tab:blue"}
@@ -98,7 +105,13 @@ def _draw_state(result, j, ax, show_cell=True, trail=True):
     e = result.evader[j]
     if trail:
         for i in range(P.shape[0]):
-            ax.plot(result.pursuers[: j + 1, i, 0], result.pursuers[: j + 1, i, 1], color="tab:blue", lw=0.8, alpha=0.6)
+            ax.plot(
+                result.pursuers[: j + 1, i, 0],
+                result.pursuers[: j + 1, i, 1],
+                color="tab:blue",
+                lw=0.8,
+                alpha=0.6,
+            )
         ax.plot(result.evader[: j + 1, 0], result.evader[: j + 1, 1], color="tab:red", lw=0.8, alpha=0.6)
     if show_cell:
         outside = ~E.contains(P, tol=1e-9)

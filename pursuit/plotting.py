@@ -58,8 +58,17 @@ def plot_cell(S, ax=None, velocities=None, arrow_scale=1.0, n=400):
             ax.plot(p[0], p[1], "o", color=cols[i], mec="k", ms=7)
         if velocities is not None:
             V = np.asarray(velocities) * arrow_scale
-            ax.quiver(P[:, 0], P[:, 1], V[:, 0], V[:, 1], color="c", angles="xy",
-                      scale_units="xy", scale=1.0, width=0.006)
+            ax.quiver(
+                P[:, 0],
+                P[:, 1],
+                V[:, 0],
+                V[:, 1],
+                color="c",
+                angles="xy",
+                scale_units="xy",
+                scale=1.0,
+                width=0.006,
+            )
         ax.set_aspect("equal")
         ax.set_title(f"area = {S.area:.4g}" if S.bounded else "unbounded")
         return ax
@@ -72,8 +81,9 @@ def plot_cell(S, ax=None, velocities=None, arrow_scale=1.0, n=400):
     ax.plot_surface(G[..., 0], G[..., 1], G[..., 2], color="r", alpha=0.6, lw=0)
     if S.bounded:
         verts, tris, owner = S.cell.mesh()
-        faces = Poly3DCollection(verts[tris], facecolors=[cols[o] for o in owner],
-                                 edgecolors="none", alpha=0.35)
+        faces = Poly3DCollection(
+            verts[tris], facecolors=[cols[o] for o in owner], edgecolors="none", alpha=0.35
+        )
         ax.add_collection3d(faces)
         lo, hi = verts.min(0), verts.max(0)
         c, r = 0.5 * (lo + hi), 0.5 * float(np.max(hi - lo))

@@ -22,7 +22,8 @@ import warnings
 import cvxpy as cp
 import numpy as np
 
-from .reachable import SafeReachableSet, UnboundedCellError
+from .errors import InfeasibleStepError, UnboundedCellError
+from .reachable import SafeReachableSet
 
 __all__ = [
     "AreaMinimizingPolicy",
@@ -37,10 +38,6 @@ ZERO_FLUX_RTOL = 1e-14
 #: Clarabel tolerances: the optimum of a linear objective over a ball is only
 #: as accurate as the gap, so ask for a tight one.
 _TIGHT = dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
-
-
-class InfeasibleStepError(ValueError):
-    """No velocity satisfies a pursuer's speed bound and half-plane constraints."""
 
 
 def _check_speed(v_max):

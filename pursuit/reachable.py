@@ -17,17 +17,15 @@ import numpy as np
 
 from setmem import Ellipsoid
 
-__all__ = ["SafeReachableSet", "UnboundedCellError"]
+from .errors import InvalidConfigurationError, UnboundedCellError
+
+__all__ = ["SafeReachableSet"]
 
 #: A pursuer whose gauge ``sqrt((p-mu)^T Sigma^-1 (p-mu))`` is below ``1 + INSIDE_RTOL``
 #: is inside or on the estimate and is rejected.
 INSIDE_RTOL = 1e-9
 #: Pursuers closer than ``COINCIDENT_RTOL`` times the configuration's size coincide.
 COINCIDENT_RTOL = 1e-12
-
-
-class UnboundedCellError(ValueError):
-    """The safe-reachable set is unbounded: its area is infinite, its flux undefined."""
 
 
 def _inside_or_on(estimate, P):
@@ -108,7 +106,7 @@ class SafeReachableSet:
         inside = _inside_or_on(estimate, P)
         if inside.any():
             i = int(np.argmax(inside))
-            raise ValueError(f"pursuer {i} at {P[i].tolist()} is inside or on the estimate")
+            raise InvalidConfigurationError(f"pursuer {i} at {P[i].tolist()} is inside or on the estimate")
         mu = estimate.center
         if P.shape[0] > 1:
             size = float(np.abs(P - mu).max()) + float(np.sqrt(max(estimate.eig[0][-1], 0.0)))
@@ -117,7 +115,7 @@ class SafeReachableSet:
             gap = np.sqrt(((P[i] - P[j]) ** 2).sum(axis=1))
             if gap.min() <= COINCIDENT_RTOL * size:
                 k = int(np.argmin(gap))  # the first closest pair, as (i, j) with i < j
-                raise ValueError(f"pursuers {int(i[k])} and {int(j[k])} coincide")
+                raise InvalidConfigurationError(f"pursuers {int(i[k])} and {int(j[k])} coincide")
         P = np.array(P)
         P.flags.writeable = False
         self._estimate = estimate
@@ -228,7 +226,4 @@ class SafeReachableSet:
         return plot_cell(self, ax=ax, velocities=velocities)
 
     def __repr__(self):
-        return (
-            f"SafeReachableSet(dim={self.dim}, pursuers={self._pursuers.shape[0]}, "
-            f"bounded={self.bounded})"
-        )
+        return f"SafeReachableSet(dim={self.dim}, pursuers={self._pursuers.shape[0]}, bounded={self.bounded})"

@@ -28,7 +28,7 @@ import numpy as np
 
 from setmem import Ellipsoid, Measurement
 
-__all__ = ["Sensing", "NOISE_DRAWS", "SENSING_MODES"]
+__all__ = ["NOISE_DRAWS", "SENSING_MODES", "Sensing"]
 
 NOISE_DRAWS = ("uniform", "boundary", "mixed")
 SENSING_MODES = ("shared", "independent")

@@ -36,7 +36,7 @@ from .policy import AreaMinimizingPolicy, PointVoronoiPolicy, PurePursuitPolicy
 from .reachable import SafeReachableSet
 from .sensing import Sensing
 
-__all__ = ["PursuitConfig", "EpisodeResult", "simulate", "make_policy", "POLICIES", "FILTERS"]
+__all__ = ["FILTERS", "POLICIES", "EpisodeResult", "PursuitConfig", "make_policy", "simulate"]
 
 POLICIES = ("area_min", "point_voronoi", "pure_pursuit")
 FILTERS = ("volume", "trace", "sdp", "fused")
@@ -312,7 +312,17 @@ def simulate(scenario, strategy, config=None, rng=None, meta=None):
     P = np.array(scenario.pursuers, dtype=float)
     rec = {
         k: []
-        for k in ("evader", "pursuers", "center", "shape", "area", "min_distance", "max_eig", "inside", "fallback")
+        for k in (
+            "evader",
+            "pursuers",
+            "center",
+            "shape",
+            "area",
+            "min_distance",
+            "max_eig",
+            "inside",
+            "fallback",
+        )
     }
     increases = []
 

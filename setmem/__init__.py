@@ -16,7 +16,7 @@ __all__ = [
     "SolverFallbackWarning",
 ]
 
-from .outer import (  # noqa: E402
+from .outer import (
     METHODS,
     Measurement,
     intersection,

@@ -35,7 +35,7 @@ from .ellipsoid import Ellipsoid, guarded, rank_tolerance
 from .errors import EmptyIntersectionError
 from .quadric import Constraint
 
-__all__ = ["minkowski_pair", "intersection_pair", "restrict_to_affine", "CRITERIA"]
+__all__ = ["CRITERIA", "intersection_pair", "minkowski_pair", "restrict_to_affine"]
 
 CRITERIA = ("volume", "trace")
 _EPS = np.finfo(float).eps

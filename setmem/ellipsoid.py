@@ -125,7 +125,7 @@ class Ellipsoid:
     True
     """
 
-    __slots__ = ("_center", "_shape", "_eig", "__weakref__")
+    __slots__ = ("__weakref__", "_center", "_eig", "_shape")
     # Let numpy defer to __rmatmul__ so that ``A @ E`` is the affine image.
     __array_ufunc__ = None
 
@@ -148,8 +148,7 @@ class Ellipsoid:
         wmax = max(float(w[-1]), 0.0)
         if w[0] < -PSD_RTOL * max(wmax, float(np.max(np.abs(w)))):
             raise ValueError(
-                f"shape must be positive semidefinite (smallest eigenvalue {w[0]:.3g}, "
-                f"largest {w[-1]:.3g})"
+                f"shape must be positive semidefinite (smallest eigenvalue {w[0]:.3g}, largest {w[-1]:.3g})"
             )
         w = np.where(w <= rank_tolerance(wmax, d), 0.0, w)
         self._center = _readonly(c)

@@ -30,11 +30,11 @@ from .sdp import outer_image_problem
 __all__ = [
     "METHODS",
     "Measurement",
-    "minkowski_sum",
     "intersection",
+    "minkowski_sum",
     "predict",
-    "update",
     "predict_update",
+    "update",
 ]
 
 METHODS = ("sdp", "volume", "trace")
@@ -124,7 +124,9 @@ def _measurement_constraint(meas, n, k=0, default_C=None):
 
 def _measurements(measurements, n, default_C=None):
     if isinstance(measurements, Measurement) or (
-        isinstance(measurements, tuple) and len(measurements) in (2, 3) and isinstance(measurements[1], Ellipsoid)
+        isinstance(measurements, tuple)
+        and len(measurements) in (2, 3)
+        and isinstance(measurements[1], Ellipsoid)
     ):
         measurements = [measurements]
     if not isinstance(measurements, (list, tuple)):
@@ -132,7 +134,9 @@ def _measurements(measurements, n, default_C=None):
             f"measurements must be a Measurement, a (y, noise[, C]) tuple or a list of them, "
             f"got {type(measurements).__name__}"
         )
-    quads = [part for k, mk in enumerate(measurements) for part in _measurement_constraint(mk, n, k, default_C)]
+    quads = [
+        part for k, mk in enumerate(measurements) for part in _measurement_constraint(mk, n, k, default_C)
+    ]
     if not quads:
         raise ValueError("need at least one measurement")
     return quads
@@ -230,7 +234,9 @@ def _sdp_outer_image(T, t, constraints, fallback, fallback_name="the closed form
     res = problem.solve(Tn, [c.as_quadric() for c in constraints])
     cert = None if res.tau is None else certified_image(Tn, constraints, res.tau)
     if cert is not None and cert[2] < 0:
-        raise EmptyIntersectionError(f"the sets do not intersect (S-procedure certificate kappa = {cert[2]:.3g})")
+        raise EmptyIntersectionError(
+            f"the sets do not intersect (S-procedure certificate kappa = {cert[2]:.3g})"
+        )
     if res.optimal and cert is not None:
         y0, Sy, _ = cert
         return guarded(t + B @ y0, _fold_in(B @ Sy @ B.T, Ud, s_dropped, z_radius), basis)
@@ -452,4 +458,3 @@ def predict_update(E, disturbance, measurements, A=None, B=None, method="sdp", C
         constraints.append(_ball_constraint(m, slice(rE, m)))
     constraints += [c.pullback(T, t) for c in quads if isinstance(c, Constraint)]
     return _sdp_outer_image(T, t, constraints, fallback, "predict then update (two SDPs)", math.sqrt(2.0))
-

@@ -157,7 +157,7 @@ def _closest_newton(E, Q):
     return P
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _projection_socp(dim):
     """Parametrised SOCP ``min |L u + r|^2 s.t. |u| <= 1`` for one dimension (DPP).
 

@@ -58,12 +58,12 @@ import scipy.sparse as sp
 from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
 
 __all__ = [
-    "OuterImageSDP",
-    "FastOuterImageSDP",
-    "outer_image_problem",
-    "SDPResult",
     "BACKENDS",
+    "FastOuterImageSDP",
+    "OuterImageSDP",
+    "SDPResult",
     "clarabel_status",
+    "outer_image_problem",
 ]
 
 #: Backends of :func:`outer_image_problem`; the first is the default.
@@ -365,5 +365,3 @@ def outer_image_problem(m, r, K, backend="clarabel"):
     if backend == "cvxpy":
         return OuterImageSDP(m, r, K)
     raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-
-

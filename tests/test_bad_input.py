@@ -73,7 +73,7 @@ def test_query_shapes_rejected():
     with pytest.raises(ValueError, match=r"b must have length 2"):
         E.affine(np.eye(2), [1.0, 2.0, 3.0])
     with pytest.raises(TypeError, match=r"minkowski_sum"):
-        E + E  # noqa: B018 - the operator itself must refuse
+        E + E
 
 
 # ----------------------------------------------------------------------------
@@ -139,7 +139,9 @@ def test_filter_errors_leave_state_unchanged(method):
         f.update([Measurement([4.0], Ellipsoid.ball([0.0], 0.1), [[1.0, 0.0]])])
     unchanged()
     with pytest.raises(InconsistentMeasurementError, match=r"inconsistent"):
-        f.predict_update(Ellipsoid.ball([0.0, 0.0], 0.1), [Measurement([5.0, 5.0], Ellipsoid.ball([0.0, 0.0], 0.1))])
+        f.predict_update(
+            Ellipsoid.ball([0.0, 0.0], 0.1), [Measurement([5.0, 5.0], Ellipsoid.ball([0.0, 0.0], 0.1))]
+        )
     unchanged()
     with pytest.raises(ValueError, match=r"A must be a \(2, 2\) matrix"):
         f.predict(Ellipsoid.ball([0.0, 0.0], 0.1), A=np.eye(3))
@@ -154,7 +156,11 @@ def test_filter_errors_leave_state_unchanged(method):
         f.update([np.nan, 0.0], Ellipsoid.ball([0.0, 0.0], 0.5))
     unchanged()
     with pytest.raises(ValueError, match=r"B must be a \(2, 1\) matrix"):
-        f.predict_update(Ellipsoid.ball([0.0], 0.1), [Measurement([0.1, 0.0], Ellipsoid.ball([0.0, 0.0], 0.5))], B=np.ones((3, 1)))
+        f.predict_update(
+            Ellipsoid.ball([0.0], 0.1),
+            [Measurement([0.1, 0.0], Ellipsoid.ball([0.0, 0.0], 0.5))],
+            B=np.ones((3, 1)),
+        )
     unchanged()
     # and the filter still works afterwards
     f.update([0.1, 0.0], Ellipsoid.ball([0.0, 0.0], 0.5))

@@ -65,15 +65,20 @@ def test_results_do_not_depend_on_batch_composition(serial):
     for x, y in zip(ref, alone.episodes):
         for k in EpisodeResult._ARRAYS:
             assert np.array_equal(getattr(x, k), getattr(y, k), equal_nan=True), k
-    other_seed = run_batch(SCENARIOS[:1], ("random_walk",), ("area_min",), CONFIG, seed=SEED + 1, progress=False)
+    other_seed = run_batch(
+        SCENARIOS[:1], ("random_walk",), ("area_min",), CONFIG, seed=SEED + 1, progress=False
+    )
     assert not np.array_equal(other_seed.episodes[0].evader[:5], ref[0].evader[:5])
 
 
 def test_dask_cluster_gives_identical_results(serial):
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
-    ) as cluster, distributed.Client(cluster) as client:
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
         dasked = run(executor=client.get_executor())
     assert_same_batches(serial, dasked)
 
@@ -93,7 +98,9 @@ def expected_summary(episodes, cfg):
         "timeouts": sum(1 for e, c in zip(episodes, captured) if not c and e.steps == cfg.max_steps),
         "containment_violations": int(sum(np.sum(~e.inside) for e in episodes)),
         "max_area_increase_between_updates": float(np.max(incs)) if incs.size else None,
-        "fallback_fraction": float(sum(np.sum(e.fallback) for e in episodes) / sum(len(e.fallback) for e in episodes)),
+        "fallback_fraction": float(
+            sum(np.sum(e.fallback) for e in episodes) / sum(len(e.fallback) for e in episodes)
+        ),
     }
 
 

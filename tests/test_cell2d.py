@@ -44,9 +44,11 @@ def random_bounded_config(rng, n_pursuers=4, shape=None):
         mu = rng.uniform(-1, 1, 2)
         Sig = random_shape(rng) if shape is None else shape
         E = Ellipsoid(mu, Sig)
-        ang = np.sort(rng.uniform(0, 2 * np.pi)
-                      + 2 * np.pi * np.arange(n_pursuers) / n_pursuers
-                      + rng.uniform(-0.4, 0.4, n_pursuers))
+        ang = np.sort(
+            rng.uniform(0, 2 * np.pi)
+            + 2 * np.pi * np.arange(n_pursuers) / n_pursuers
+            + rng.uniform(-0.4, 0.4, n_pursuers)
+        )
         rad = rng.uniform(2.0, 4.0, n_pursuers)
         P = mu + rad[:, None] * np.column_stack([np.cos(ang), np.sin(ang)])
         if np.all(E.distance(P) > 0.3):
@@ -82,7 +84,9 @@ def fd_center_gradient(E, P):
     for k in range(2):
         e = np.zeros(2)
         e[k] = h
-        g[k] = (SafeReachableSet(E.translate(e), P).area - SafeReachableSet(E.translate(-e), P).area) / (2 * h)
+        g[k] = (SafeReachableSet(E.translate(e), P).area - SafeReachableSet(E.translate(-e), P).area) / (
+            2 * h
+        )
     return g
 
 
@@ -202,8 +206,9 @@ def test_flux_pursuer_is_local():
     F = S.flux()
     for i in range(6):
         np.testing.assert_allclose(S.flux(i), F[i], rtol=0, atol=1e-13 * np.abs(F).max())
-        np.testing.assert_allclose(S.flux_pursuer(i, method="implicit"), S.flux("implicit")[i],
-                                   rtol=0, atol=1e-13 * np.abs(F).max())
+        np.testing.assert_allclose(
+            S.flux_pursuer(i, method="implicit"), S.flux("implicit")[i], rtol=0, atol=1e-13 * np.abs(F).max()
+        )
     S5 = SafeReachableSet(E, np.delete(P, 3, axis=0))
     assert S5.bounded
     np.testing.assert_allclose(S5.flux(0), F[0], rtol=1e-10)
@@ -381,7 +386,7 @@ def test_fused_breakpoints_match_full_newton(seed):
     assert fast.bounded
     F = fast.flux()
     full = Cell2D(mu, Sig, P)
-    full.pieces  # noqa: B018 -- forces the iterated breakpoints
+    full.pieces
     for got, want in zip(fast.pieces, full.pieces):
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
     assert abs(fast.area - full.area) <= 1e-11 * full.area

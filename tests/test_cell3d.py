@@ -107,8 +107,9 @@ def _voronoi(mu, P):
 
 
 def _voronoi_flux(mu, P, faces):
-    return np.array([A * (p - c) / np.linalg.norm(p - mu) if A > 0 else np.zeros(3)
-                     for p, (A, c) in zip(P, faces)])
+    return np.array(
+        [A * (p - c) / np.linalg.norm(p - mu) if A > 0 else np.zeros(3) for p, (A, c) in zip(P, faces)]
+    )
 
 
 # ----------------------------------------------------------------------
@@ -118,8 +119,8 @@ def test_icosphere_is_a_closed_oriented_unit_mesh():
     np.testing.assert_allclose(np.linalg.norm(v, axis=1), 1.0, atol=1e-15)
     normal = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
     assert np.all(np.sum(normal * v[t[:, 0]], axis=1) > 0)  # counter-clockwise from outside
-    assert len(edges) == 3 * len(t) // 2                      # every edge shared twice
-    np.testing.assert_array_equal(icosphere(3)[0], v)        # cached
+    assert len(edges) == 3 * len(t) // 2  # every edge shared twice
+    np.testing.assert_array_equal(icosphere(3)[0], v)  # cached
 
 
 @pytest.mark.parametrize("seed,n,kind", [(1, 6, "generic"), (2, 9, "generic"), (3, 7, "disc")])
@@ -184,10 +185,12 @@ def test_flux_matches_finite_differences(seed, kind):
     scale = np.abs(Fe).max()
     h = FD_STEP * np.max(np.linalg.norm(P - mu, axis=1))
     for i in range(len(P)):
+
         def vol(p, i=i):
             Q = P.copy()
             Q[i] = p
             return Cell3D(mu, S, Q).area
+
         fd = _fd_volume(vol, P[i], h)
         assert np.linalg.norm(Fe[i] - fd) <= FLUX_RTOL * scale
         assert np.linalg.norm(Fi[i] - fd) <= FLUX_RTOL * scale
@@ -254,8 +257,13 @@ def test_unbounded_configurations(case):
         P = 3.0 * np.column_stack([np.cos(t), np.sin(t), np.zeros(6)])
     cell = Cell3D(mu, S, P)
     assert cell.bounded is False and cell.area == float("inf")
-    for call in (cell.flux, cell.flux_center, cell.mesh, lambda: cell.boundary(10),
-                 lambda: cell.flux_pursuer(0)):
+    for call in (
+        cell.flux,
+        cell.flux_center,
+        cell.mesh,
+        lambda: cell.boundary(10),
+        lambda: cell.flux_pursuer(0),
+    ):
         with pytest.raises(UnboundedCellError, match="unbounded"):
             call()
     with pytest.raises(ValueError):  # the error is a ValueError for callers
@@ -276,8 +284,12 @@ def test_boundedness_certificate_matches_brute_force():
     for trial in range(40):
         mu = rng.uniform(-1, 1, 3)
         kind = trial % 4
-        S = [_random_spd(rng, 0.6), np.zeros((3, 3)),
-             _random_spd(rng, 0.6, axes=[0, 0.5, 1]), _random_spd(rng, 0.6, axes=[0, 0, 1])][kind]
+        S = [
+            _random_spd(rng, 0.6),
+            np.zeros((3, 3)),
+            _random_spd(rng, 0.6, axes=[0, 0.5, 1]),
+            _random_spd(rng, 0.6, axes=[0, 0, 1]),
+        ][kind]
         P = mu + rng.uniform(-3, 3, (int(rng.integers(4, 9)), 3))
         P = P[Ellipsoid(mu, S).gauge(P) > 1.01]  # pursuers outside E
         if len(P) < 4:
@@ -389,7 +401,7 @@ def test_cut_vertices_lie_on_the_true_ownership_curves(kind, order):
     mu, S, P = _config(15, 8, kind)
     exact = _cut_vertex_gaps(Cell3D(mu, S, P, level=3, order=order))
     linear = _cut_vertex_gaps(Cell3D(mu, S, P, level=3, order=order, exact_crossings=False))
-    assert len(exact) == len(linear) > 50      # same topology of the cut
+    assert len(exact) == len(linear) > 50  # same topology of the cut
     assert np.median(exact) < 1e-5 and np.median(exact) < 1e-2 * np.median(linear)
     assert np.percentile(exact, 90) < 1e-4
     # one root iteration: a few crossings near the rim of a flat set, where

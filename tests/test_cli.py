@@ -98,8 +98,12 @@ def test_in_process_no_baselines_no_figures(tmp_path, capsys):
 
 @pytest.mark.parametrize(
     "argv",
-    [["reproduce"], ["reproduce", "--out", "x", "--filter", "kalman"], ["reproduce", "--out", "x", "--dim", "4"],
-     ["fly"]],
+    [
+        ["reproduce"],
+        ["reproduce", "--out", "x", "--filter", "kalman"],
+        ["reproduce", "--out", "x", "--dim", "4"],
+        ["fly"],
+    ],
 )
 def test_bad_arguments_exit_2(argv):
     with pytest.raises(SystemExit) as exc:

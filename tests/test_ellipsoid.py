@@ -12,11 +12,7 @@ import math
 
 import numpy as np
 import pytest
-from scipy import stats
-
-from setmem import Ellipsoid
-
-from conftest import (
+from _helpers import (
     exact_gauge2,
     make_ellipsoid,
     random_center,
@@ -24,6 +20,9 @@ from conftest import (
     unit_ball,
     unit_sphere,
 )
+from scipy import stats
+
+from setmem import Ellipsoid
 
 #: Monte Carlo checks: allowed deviation in binomial standard deviations
 MC_SIGMAS = 5.0
@@ -53,7 +52,11 @@ CONTAINS_RTOL = 1e-9
 KINDS = ("generic", "round", "thin")
 DEGENERATE = [
     ("point2", np.zeros(2), np.zeros((2, 2))),
-    ("segment2", np.array([1.0, -1.0]), np.array([[4.0, 2.0], [2.0, 1.0]])),  # along (2, 1), half-length sqrt(5)
+    (
+        "segment2",
+        np.array([1.0, -1.0]),
+        np.array([[4.0, 2.0], [2.0, 1.0]]),
+    ),  # along (2, 1), half-length sqrt(5)
     ("disc3", np.array([0.0, 1.0, 2.0]), np.diag([4.0, 1.0, 0.0])),
     ("point3", np.array([1.0, 2.0, 3.0]), np.zeros((3, 3))),
 ]

@@ -117,7 +117,9 @@ def test_area_max_beats_random_directions(d):
         assert gain > np.median(gains) + 0.1 * (gains.max() - np.median(gains))
         # the direction is the (finite-difference) gradient of the exact cell area
         h = 1e-5
-        g = np.array([(voronoi_area(e + h * ek, P) - voronoi_area(e - h * ek, P)) / (2 * h) for ek in np.eye(d)])
+        g = np.array(
+            [(voronoi_area(e + h * ek, P) - voronoi_area(e - h * ek, P)) / (2 * h) for ek in np.eye(d)]
+        )
         assert g @ v / np.linalg.norm(g) >= GRAD_COS_MIN
 
 

@@ -12,10 +12,9 @@ import math
 
 import numpy as np
 import pytest
+from _helpers import exact_gauge2, random_rotation, unit_ball, unit_sphere
 
 from setmem import Ellipsoid, InconsistentMeasurementError, Measurement, SetMembershipFilter
-
-from conftest import exact_gauge2, random_rotation, unit_ball, unit_sphere
 
 #: containment tolerance of the truth in the estimate (relative, quadratic form)
 CONTAINS_RTOL = 1e-9
@@ -94,7 +93,7 @@ def _check(d, method, n, fused):
     assert not violations, f"{len(violations)} containment violations in {n} steps, first {violations[:5]}"
     # the estimate stays bounded and informative (not blowing up)
     assert np.all(np.isfinite(vols)) and vols.max() < 1e3
-    print(f"\n{d}-D {method}{' fused' if fused else ''}: {n} steps, mean volume {vols[n // 2:].mean():.3g}")
+    print(f"\n{d}-D {method}{' fused' if fused else ''}: {n} steps, mean volume {vols[n // 2 :].mean():.3g}")
 
 
 @pytest.mark.slow

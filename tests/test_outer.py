@@ -13,20 +13,7 @@ import warnings
 
 import numpy as np
 import pytest
-
-from setmem import (
-    Ellipsoid,
-    EmptyIntersectionError,
-    Measurement,
-    SolverFallbackWarning,
-    intersection,
-    minkowski_sum,
-    predict,
-    predict_update,
-    update,
-)
-
-from conftest import (
+from _helpers import (
     dyadic,
     dyadic_factor,
     ellipsoid_constraint,
@@ -42,6 +29,18 @@ from conftest import (
     unit_ball,
     unit_sphere,
     with_constraints,
+)
+
+from setmem import (
+    Ellipsoid,
+    EmptyIntersectionError,
+    Measurement,
+    SolverFallbackWarning,
+    intersection,
+    minkowski_sum,
+    predict,
+    predict_update,
+    update,
 )
 
 #: relative tolerance of the containment checks (on the quadratic form)
@@ -177,7 +176,11 @@ def _intersection_case(d, seed):
         s2 = 6
     c1 = random_center(d, rng)
     L1 = random_factor(k1, d, rng)
-    u0 = unit_sphere(1, d, rng)[0] * r0 * rng.random() ** (1 / d) if kind != "small_overlap" else unit_sphere(1, d, rng)[0] * r0
+    u0 = (
+        unit_sphere(1, d, rng)[0] * r0 * rng.random() ** (1 / d)
+        if kind != "small_overlap"
+        else unit_sphere(1, d, rng)[0] * r0
+    )
     x0 = c1 + L1 @ u0
     if kind == "contained":  # E1 strictly inside E2: the intersection is E1
         L2 = dyadic(4.0 * np.eye(d)) * 0.5
@@ -292,7 +295,7 @@ def _measurements(rng, x_true, specs, d, r_noise=0.7):
 
 
 def _noise_axes(kind, m, rng):
-    from conftest import axes_for
+    from _helpers import axes_for
 
     if kind == "thin" and m == 1:
         kind = "generic"
@@ -313,7 +316,11 @@ def _update_case(d, seed):
     assert S.feasible(u0[None])[0]
     Z = _fill(S, rng, u0)
     ms = [m for m, *_ in meas]
-    return (make_ellipsoid(cE, LE), ms if len(ms) > 1 or seed % 2 else ms[0]), S.image(Z), f"{kE}/{cmode}/{nmeas}/{nkind}"
+    return (
+        (make_ellipsoid(cE, LE), ms if len(ms) > 1 or seed % 2 else ms[0]),
+        S.image(Z),
+        f"{kE}/{cmode}/{nmeas}/{nkind}",
+    )
 
 
 def _fused_case(d, seed):
@@ -391,14 +398,14 @@ def test_outer_contains_exact_set(op, d, method):
             warnings.simplefilter("always", SolverFallbackWarning)
             try:
                 out = _run(op, inputs, method)
-            except Exception as exc:  # noqa: BLE001 - reported below with the case
+            except Exception as exc:
                 errors.append((seed, kind, f"{type(exc).__name__}: {exc}"))
                 continue
         fallbacks += sum(issubclass(w.category, SolverFallbackWarning) for w in rec)
         assert isinstance(out, Ellipsoid) and out.dim == d
         try:
             idx, excess, disagree = outside_points(out, X, CONTAINS_RTOL)
-        except Exception as exc:  # noqa: BLE001 - a crash of contains is reported with the case
+        except Exception as exc:
             errors.append((seed, kind, f"contains raised {type(exc).__name__}: {exc}"))
             continue
         n_disagree += disagree
@@ -434,7 +441,7 @@ def test_volume_ordering_sdp_volume_trace(op, d):
     n = 0
     for seed in range(0, N_CASES, 2):
         inputs, _, kind = _cases(op, d)[seed]
-        if op == "sum" and len(inputs) != 2 or op == "intersection" and len(inputs) != 2:
+        if (op == "sum" and len(inputs) != 2) or (op == "intersection" and len(inputs) != 2):
             continue
         if op in ("update",) and isinstance(inputs[1], list) and len(inputs[1]) > 1:
             continue
@@ -499,7 +506,7 @@ def _family_sum(Q1, Q2, p):
 
 @pytest.mark.parametrize("d", DIMS)
 def test_minkowski_closed_form_optimal_on_dense_scan(d):
-    """"volume" det <= min over a dense log grid of p of det Q(p); "trace" likewise for trace.
+    """ "volume" det <= min over a dense log grid of p of det Q(p); "trace" likewise for trace.
 
     Independent of the implementation's parameter search: a brute-force scan
     of the family ``Q(p) = (1+1/p) Q1 + (1+p) Q2``.
@@ -507,7 +514,9 @@ def test_minkowski_closed_form_optimal_on_dense_scan(d):
     bad = []
     for seed in range(60):
         rng = np.random.default_rng([6, d, seed])
-        kinds = [("generic", "generic"), ("thin", "generic"), ("thin", "thin"), ("round", "generic")][seed % 4]
+        kinds = [("generic", "generic"), ("thin", "generic"), ("thin", "thin"), ("round", "generic")][
+            seed % 4
+        ]
         E1 = make_ellipsoid(random_center(d, rng), random_factor(kinds[0], d, rng))
         E2 = make_ellipsoid(random_center(d, rng), random_factor(kinds[1], d, rng, int(rng.integers(-3, 3))))
         fam = _family_sum(E1.shape, E2.shape, P_GRID)
@@ -547,7 +556,7 @@ def _fogel_huang_scan(E1, E2, lams):
 
 @pytest.mark.parametrize("d", DIMS)
 def test_intersection_closed_form_optimal_on_dense_scan(d):
-    """"volume"/"trace" intersections no worse than a dense scan of the Fogel-Huang family.
+    """ "volume"/"trace" intersections no worse than a dense scan of the Fogel-Huang family.
 
     Tolerance ``SCAN_RTOL`` plus the round-off allowance ``SCAN_ROUNDOFF_FACTOR
     * eps * cond`` of the inputs (the implementation inflates thin sets by

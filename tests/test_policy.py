@@ -68,8 +68,9 @@ def test_socp_equals_closed_form(seed):
     np.testing.assert_allclose(u, -v[:, None] * z / np.linalg.norm(z, axis=1)[:, None], atol=SOCP_ATOL)
     # re-solving the same problem with new parameters
     z2 = rng.standard_normal((5, 2))
-    np.testing.assert_allclose(step.solve(z2, v), -v[:, None] * z2 / np.linalg.norm(z2, axis=1)[:, None],
-                               atol=SOCP_ATOL)
+    np.testing.assert_allclose(
+        step.solve(z2, v), -v[:, None] * z2 / np.linalg.norm(z2, axis=1)[:, None], atol=SOCP_ATOL
+    )
 
 
 def test_socp_with_halfplane_is_feasible_and_optimal():
@@ -133,7 +134,10 @@ def test_unbounded_policy_raises_or_falls_back():
     for pol in (AreaMinimizingPolicy(), PointVoronoiPolicy()):
         with pytest.raises(UnboundedCellError):
             pol(E, P)
-    for pol in (AreaMinimizingPolicy(on_unbounded="pure_pursuit"), PointVoronoiPolicy(on_unbounded="pure_pursuit")):
+    for pol in (
+        AreaMinimizingPolicy(on_unbounded="pure_pursuit"),
+        PointVoronoiPolicy(on_unbounded="pure_pursuit"),
+    ):
         np.testing.assert_allclose(pol(E, P), PurePursuitPolicy()(E, P))
 
 
@@ -215,7 +219,9 @@ def test_point_voronoi_3d_random_faces():
     h = 0.5 * np.linalg.norm(P - mu, axis=1)
     V = np.sum(measure * h) / 3
     X = mu + rng.uniform(-3, 3, (200000, 3))
-    inside = np.all(np.linalg.norm(X[:, None] - P[None], axis=2) >= np.linalg.norm(X - mu, axis=1)[:, None], axis=1)
+    inside = np.all(
+        np.linalg.norm(X[:, None] - P[None], axis=2) >= np.linalg.norm(X - mu, axis=1)[:, None], axis=1
+    )
     assert abs(inside.mean() * 216 - V) <= 0.03 * V
 
 

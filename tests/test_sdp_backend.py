@@ -17,14 +17,12 @@ import cvxpy as cp
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from _helpers import make_ellipsoid, random_center, random_factor
 
 import setmem
 import setmem.outer as outer
-from setmem import Ellipsoid, EmptyIntersectionError, Measurement, SolverFallbackWarning
-from setmem import sdp
+from setmem import Ellipsoid, EmptyIntersectionError, Measurement, SolverFallbackWarning, sdp
 from setmem.sdp import FastOuterImageSDP, OuterImageSDP, SDPResult, clarabel_status, outer_image_problem
-
-from conftest import make_ellipsoid, random_center, random_factor
 
 #: relative agreement of the certified volumes of the two backends
 VOLUME_RTOL = 1e-6
@@ -88,12 +86,16 @@ def _assert_same(monkeypatch, op, label):
         assert _status_kind(sf) == _status_kind(sr), f"{label}: status {sf!r} != {sr!r}"
         assert (tf is None) == (tr is None), label
         if tf is not None:
-            np.testing.assert_allclose(tf, tr, rtol=0, atol=TAU_ATOL * max(1.0, np.max(np.abs(tr))), err_msg=label)
+            np.testing.assert_allclose(
+                tf, tr, rtol=0, atol=TAU_ATOL * max(1.0, np.max(np.abs(tr))), err_msg=label
+            )
     assert fast_warned == ref_warned, label
     if isinstance(ref, str) or isinstance(fast, str):
         assert fast == ref, label
         return ref_calls
-    assert math.isclose(fast.volume, ref.volume, rel_tol=VOLUME_RTOL), f"{label}: {fast.volume} vs {ref.volume}"
+    assert math.isclose(fast.volume, ref.volume, rel_tol=VOLUME_RTOL), (
+        f"{label}: {fast.volume} vs {ref.volume}"
+    )
     scale = max(1.0, float(np.max(np.abs(ref.center))))
     np.testing.assert_allclose(fast.center, ref.center, rtol=0, atol=1e-5 * scale, err_msg=label)
     return ref_calls
@@ -101,7 +103,9 @@ def _assert_same(monkeypatch, op, label):
 
 def _ellipsoid(d, rng, kind=None, spread=1.0):
     kind = kind or SHAPES[rng.integers(len(SHAPES))]
-    return make_ellipsoid(random_center(d, rng, spread), random_factor(kind, d, rng, int(rng.integers(-1, 2))))
+    return make_ellipsoid(
+        random_center(d, rng, spread), random_factor(kind, d, rng, int(rng.integers(-1, 2)))
+    )
 
 
 # ----------------------------------------------------------------------------
@@ -112,7 +116,9 @@ def test_minkowski_sum_backends_agree(monkeypatch, d):
     statuses = []
     for case in range(N_CASES):
         sets = [_ellipsoid(d, rng) for _ in range(2 + int(rng.integers(0, 2)))]
-        statuses += _assert_same(monkeypatch, lambda: setmem.minkowski_sum(*sets, method="sdp"), f"sum case {case}")
+        statuses += _assert_same(
+            monkeypatch, lambda: setmem.minkowski_sum(*sets, method="sdp"), f"sum case {case}"
+        )
     assert sum(s == cp.OPTIMAL for s, _ in statuses) >= 0.9 * len(statuses)
 
 
@@ -126,7 +132,9 @@ def test_intersection_backends_agree(monkeypatch, d):
         # centre E2 around a point of E1's box (mostly overlapping, a few disjoint pairs)
         u = rng.uniform(-1.0, 1.0, d)
         E2 = E2.translate(E1.center + E1.sqrt_shape @ u - E2.center)
-        calls = _assert_same(monkeypatch, lambda: setmem.intersection(E1, E2, method="sdp"), f"intersection case {case}")
+        calls = _assert_same(
+            monkeypatch, lambda: setmem.intersection(E1, E2, method="sdp"), f"intersection case {case}"
+        )
         n_nonempty += any(s == cp.OPTIMAL for s, _ in calls)
     assert n_nonempty >= N_CASES // 2  # the cases are not all trivially empty
 
@@ -157,7 +165,9 @@ def test_fused_predict_update_backends_agree(monkeypatch, d):
         C = rng.standard_normal((k, d))
         noise = Ellipsoid.ball(np.zeros(k), float(rng.uniform(0.1, 1.0)))
         meas = Measurement(C @ x_true, noise, C)
-        _assert_same(monkeypatch, lambda: setmem.predict_update(E, W, meas, A=A, method="sdp"), f"fused case {case}")
+        _assert_same(
+            monkeypatch, lambda: setmem.predict_update(E, W, meas, A=A, method="sdp"), f"fused case {case}"
+        )
 
 
 # ----------------------------------------------------------------------------

@@ -109,7 +109,9 @@ def test_uniform_and_mixed_draw_distributions():
     rel = {}
     for draw in ("uniform", "mixed"):
         s = Sensing(factor=0.1, mode="shared", draw=draw)
-        rel[draw] = np.array([np.linalg.norm(s.measure(e, P, predicted, rng)[0].y - e) / radius for _ in range(n)])
+        rel[draw] = np.array(
+            [np.linalg.norm(s.measure(e, P, predicted, rng)[0].y - e) / radius for _ in range(n)]
+        )
         assert np.all(rel[draw] <= 1.0 + 1e-12)
     # uniform in the disc: |w|/r has density 2 s, mean 2/3, and is rarely on the circle
     assert abs(np.mean(rel["uniform"]) - 2 / 3) < 0.05
@@ -146,8 +148,14 @@ def test_zero_factor_is_exact():
 
 @pytest.mark.parametrize(
     "kw",
-    [dict(factor=-0.1), dict(factor=1.0), dict(factor=1.5), dict(factor=float("nan")), dict(mode="both"),
-     dict(draw="gaussian")],
+    [
+        dict(factor=-0.1),
+        dict(factor=1.0),
+        dict(factor=1.5),
+        dict(factor=float("nan")),
+        dict(mode="both"),
+        dict(draw="gaussian"),
+    ],
 )
 def test_bad_input(kw):
     with pytest.raises(ValueError):

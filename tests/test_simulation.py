@@ -12,13 +12,13 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
+import numpy as np
+import pytest
 
-from pursuit.scenarios import Scenario, ScenarioSpec, random_scenarios  # noqa: E402
-from pursuit.sensing import SENSING_MODES, Sensing  # noqa: E402
-from pursuit.simulation import FILTERS, EpisodeResult, PursuitConfig, simulate  # noqa: E402
-from setmem import Ellipsoid  # noqa: E402
+from pursuit.scenarios import Scenario, ScenarioSpec, random_scenarios
+from pursuit.sensing import SENSING_MODES, Sensing
+from pursuit.simulation import FILTERS, EpisodeResult, PursuitConfig, simulate
+from setmem import Ellipsoid
 
 #: gauge^2 allowance of the recomputed containment (the code's own test uses 1e-9)
 CONTAIN_TOL = 1e-7
@@ -52,7 +52,9 @@ def cell_area_2d(c, Q, P, n=ORACLE_N):
     for p in P:
         D = p - A
         den = np.einsum("ij,ij->i", D, N)
-        R = np.minimum(R, np.where(den > 0, np.sum(D * D, axis=1) / (2 * np.where(den > 0, den, 1.0)), np.inf))
+        R = np.minimum(
+            R, np.where(den > 0, np.sum(D * D, axis=1) / (2 * np.where(den > 0, den, 1.0)), np.inf)
+        )
     if not np.all(np.isfinite(R)):
         return np.inf
     q = A + R[:, None] * N
@@ -86,7 +88,9 @@ def check_records(r, scenario, cfg):
         r.min_distance, np.linalg.norm(r.pursuers - r.evader[:, None, :], axis=2).min(axis=1), rtol=1e-12
     )
     np.testing.assert_allclose(r.max_eig, [np.linalg.eigvalsh(S)[-1] for S in r.shape], rtol=1e-9)
-    assert np.all(np.linalg.norm(np.diff(r.evader, axis=0), axis=1) <= cfg.evader_speed * cfg.dt * (1 + SPEED_RTOL))
+    assert np.all(
+        np.linalg.norm(np.diff(r.evader, axis=0), axis=1) <= cfg.evader_speed * cfg.dt * (1 + SPEED_RTOL)
+    )
     assert np.all(
         np.linalg.norm(np.diff(r.pursuers, axis=0), axis=2) <= cfg.pursuer_speed * cfg.dt * (1 + SPEED_RTOL)
     )
@@ -191,7 +195,9 @@ def test_custom_evader_object_and_reproducibility():
 
     cfg = PursuitConfig(max_steps=6)
     r = simulate(SCENARIOS_2D[0], Drift(), cfg, rng=0)
-    np.testing.assert_allclose(r.evader, SCENARIOS_2D[0].evader + np.outer(np.arange(r.steps + 1), [0.6, -0.8]))
+    np.testing.assert_allclose(
+        r.evader, SCENARIOS_2D[0].evader + np.outer(np.arange(r.steps + 1), [0.6, -0.8])
+    )
     assert r.meta["strategy"] == "drift"
     a = simulate(SCENARIOS_2D[0], "random_walk", cfg, rng=5)
     b = simulate(SCENARIOS_2D[0], "random_walk", cfg, rng=5)
