@@ -22,7 +22,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from pursuit import AreaMinimizingPolicy, SafeReachableSet
-from pursuit.plotting import plot_cell
+from pursuit.plot import plot_cell
 from setmem import Ellipsoid
 
 

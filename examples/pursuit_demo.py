@@ -24,7 +24,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from pursuit.evaders import EVADERS
-from pursuit.figures import fig_snapshots
+from pursuit.plot import fig_snapshots
 from pursuit.scenarios import random_scenario
 from pursuit.simulation import FILTERS, POLICIES, PursuitConfig, simulate
 

@@ -157,7 +157,7 @@ def _run(args, spec, config, out, t0):
 
 
 def _figures(batch, out, dim):
-    from .figures import animate_episode, fig_distance, fig_max_eig, fig_snapshots
+    from .plot import animate_episode, fig_distance, fig_max_eig, fig_snapshots
 
     main = batch.select("area_min")
     fig_distance(main, out / "fig8.png")

@@ -6,17 +6,21 @@
 the points an evader known only to lie in ``E`` can reach before any pursuer
 (paper eq. 3).  :class:`SafeReachableSet` validates its inputs once and
 dispatches to :class:`pursuit.cell2d.Cell2D` (2-D) or
-:class:`pursuit.cell3d.Cell3D` (3-D), which share one interface.
+:class:`pursuit.cell3d.Cell3D` (3-D), which both implement the
+:class:`pursuit.cells.Cell` protocol.  Accuracy settings of the cell are
+passed through as keyword arguments.
 """
 
 from __future__ import annotations
 
 import functools
+from typing import Any
 
 import numpy as np
 
 from setmem import Ellipsoid
 
+from .cells import BoundaryMesh, BoundaryPiece, Cell, FluxMethod
 from .errors import InvalidConfigurationError, UnboundedCellError
 
 __all__ = ["SafeReachableSet"]
@@ -28,7 +32,7 @@ INSIDE_RTOL = 1e-9
 COINCIDENT_RTOL = 1e-12
 
 
-def _inside_or_on(estimate, P):
+def _inside_or_on(estimate: Ellipsoid, P: np.ndarray) -> np.ndarray:
     """Rows of ``P`` (m, d) inside or on ``estimate``: gauge^2 <= 1 + INSIDE_RTOL, shape (m,).
 
     Works in the eigenbasis so that degenerate shapes are handled: a point
@@ -43,7 +47,7 @@ def _inside_or_on(estimate, P):
 
 
 @functools.lru_cache(maxsize=64)
-def _pairs(n):
+def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Index arrays ``(i, j)`` of all pairs ``i < j < n``, in row-major order (read-only)."""
     i, j = np.triu_indices(n, 1)
     i.flags.writeable = False
@@ -62,22 +66,29 @@ class SafeReachableSet:
     pursuers : array_like, shape (N, d)
         Pursuer positions, ``N >= 1``, finite, each strictly outside the
         estimate, pairwise distinct.
+    **accuracy
+        Accuracy settings of the cell, passed through: in 2-D
+        ``gauss_nodes`` and ``subintervals`` (:class:`pursuit.cell2d.Cell2D`),
+        in 3-D ``level``, ``order`` and ``exact_crossings``
+        (:class:`pursuit.cell3d.Cell3D`).  An unknown name is a ``TypeError``.
 
     Raises
     ------
     TypeError
         If ``estimate`` is not a :class:`setmem.Ellipsoid`.
     ValueError
-        Naming the problem: dimension not 2 or 3, wrong
-        array shape, NaN/inf entries, a pursuer inside or on the estimate
-        (with its index), or two coincident pursuers (with their indices).
-        Coincident pursuers are rejected rather than merged because the
-        area is not differentiable in either of them there (the flux, and
-        hence the policy, would be ill-defined).
+        Naming the problem: dimension not 2 or 3, wrong array shape, NaN/inf
+        entries.
+    InvalidConfigurationError
+        A pursuer inside or on the estimate (with its index), or two
+        coincident pursuers (with their indices).  Coincident pursuers are
+        rejected rather than merged because the area is not differentiable
+        in either of them there (the flux, and hence the policy, would be
+        ill-defined).
 
     Notes
     -----
-    ``bounded`` is an exact certificate; when it is False, ``area`` is
+    ``bounded`` is an exact certificate; when it is False, ``measure`` is
     ``inf`` and every flux raises :class:`UnboundedCellError`.
 
     Examples
@@ -89,91 +100,83 @@ class SafeReachableSet:
     (True, (3, 2))
     """
 
-    def __init__(self, estimate, pursuers):
+    def __init__(self, estimate: Ellipsoid, pursuers: Any, **accuracy: Any) -> None:
         if not isinstance(estimate, Ellipsoid):
             raise TypeError(f"estimate must be a setmem.Ellipsoid, got {type(estimate).__name__}")
-        d = estimate.dim
-        if d not in (2, 3):
-            raise ValueError(f"the estimate must be 2-D or 3-D, got dimension {d}")
-        P = np.asarray(pursuers, dtype=float)
-        if P.ndim != 2 or P.shape[1] != d:
-            raise ValueError(f"pursuers must be an (N, {d}) array to match the estimate, got shape {P.shape}")
-        if P.shape[0] < 1:
-            raise ValueError("at least one pursuer is required")
-        if not np.isfinite(P).all():
-            bad = ~np.all(np.isfinite(P), axis=1)
-            raise ValueError(f"pursuer {int(np.argmax(bad))} has NaN or infinite coordinates")
-        inside = _inside_or_on(estimate, P)
-        if inside.any():
-            i = int(np.argmax(inside))
-            raise InvalidConfigurationError(f"pursuer {i} at {P[i].tolist()} is inside or on the estimate")
-        mu = estimate.center
-        if P.shape[0] > 1:
-            size = float(np.abs(P - mu).max()) + float(np.sqrt(max(estimate.eig[0][-1], 0.0)))
-            # the N (N - 1) / 2 pairwise distances, vectorised
-            i, j = _pairs(P.shape[0])
-            gap = np.sqrt(((P[i] - P[j]) ** 2).sum(axis=1))
-            if gap.min() <= COINCIDENT_RTOL * size:
-                k = int(np.argmin(gap))  # the first closest pair, as (i, j) with i < j
-                raise InvalidConfigurationError(f"pursuers {int(i[k])} and {int(j[k])} coincide")
-        P = np.array(P)
-        P.flags.writeable = False
+        P = _checked_pursuers(estimate, pursuers)
         self._estimate = estimate
         self._pursuers = P
-        if d == 2:
+        self._cell: Cell
+        if estimate.dim == 2:
             from .cell2d import Cell2D
 
-            self._cell = Cell2D(mu, estimate.shape, P)
+            self._cell = Cell2D(estimate, P, **accuracy)
         else:
             from .cell3d import Cell3D  # imported lazily: the 3-D code is optional
 
-            self._cell = Cell3D(mu, estimate.shape, P)
+            self._cell = Cell3D(estimate, P, **accuracy)
 
     # ------------------------------------------------------------------
     @property
-    def estimate(self):
+    def estimate(self) -> Ellipsoid:
         """The estimate ``E(mu, Sigma)`` (a :class:`setmem.Ellipsoid`)."""
         return self._estimate
 
     @property
-    def pursuers(self):
+    def pursuers(self) -> np.ndarray:
         """Pursuer positions, read-only array of shape (N, d)."""
         return self._pursuers
 
     @property
-    def dim(self):
+    def dim(self) -> int:
         """Dimension ``d`` (2 or 3)."""
         return self._estimate.dim
 
     @property
-    def cell(self):
-        """The dimension-specific cell object (:class:`Cell2D` or :class:`Cell3D`)."""
+    def cell(self) -> Cell:
+        """The dimension-specific cell (:class:`pursuit.cells.Cell`), for its own settings."""
         return self._cell
 
     @property
-    def bounded(self):
+    def bounded(self) -> bool:
         """True when every direction out of the estimate is bounded by some pursuer."""
         return bool(self._cell.bounded)
 
     @property
-    def area(self):
-        """Area (volume in 3-D) of the set; ``inf`` when unbounded."""
-        return float(self._cell.area) if self.bounded else float("inf")
+    def measure(self) -> float:
+        """Area (2-D) or volume (3-D) of the set; ``inf`` when unbounded."""
+        return float(self._cell.measure) if self.bounded else float("inf")
 
     @property
-    def owners_present(self):
+    def area(self) -> float:
+        """Area of a 2-D set (``inf`` when unbounded); a 3-D set has :attr:`volume`."""
+        if self.dim != 2:
+            raise AttributeError(
+                "a 3-D safe-reachable set has a volume, not an area: use .volume or .measure"
+            )
+        return self.measure
+
+    @property
+    def volume(self) -> float:
+        """Volume of a 3-D set (``inf`` when unbounded); a 2-D set has :attr:`area`."""
+        if self.dim != 3:
+            raise AttributeError("a 2-D safe-reachable set has an area, not a volume: use .area or .measure")
+        return self.measure
+
+    @property
+    def owners_present(self) -> np.ndarray:
         """Sorted indices of the pursuers owning part of the boundary."""
         return np.asarray(self._cell.owners_present)
 
-    def _require_bounded(self):
+    def _require_bounded(self) -> None:
         if not self.bounded:
             raise UnboundedCellError(
-                "the safe-reachable set is unbounded: its area is infinite and the flux is undefined; "
+                "the safe-reachable set is unbounded: its measure is infinite and the flux is undefined; "
                 "add pursuers so that they surround the estimate"
             )
 
-    def flux(self, i=None, method="explicit"):
-        """Area flux ``dA/dp_i``.
+    def flux(self, i: int | None = None, *, method: FluxMethod = "explicit") -> np.ndarray:
+        """Area (volume) flux ``dA/dp_i``.
 
         Parameters
         ----------
@@ -188,14 +191,12 @@ class SafeReachableSet:
         UnboundedCellError
             If the set is unbounded.
         """
-        if isinstance(i, str):  # flux("implicit") reads naturally
-            i, method = None, i
         if i is not None:
             return self.flux_pursuer(i, method=method)
         self._require_bounded()
         return np.asarray(self._cell.flux(method=method))
 
-    def flux_pursuer(self, i, method="explicit"):
+    def flux_pursuer(self, i: int, *, method: FluxMethod = "explicit") -> np.ndarray:
         """Flux of one pursuer, shape (d,): integrates only its own boundary piece."""
         N = self._pursuers.shape[0]
         if not (isinstance(i, (int, np.integer)) and -N <= i < N):
@@ -203,13 +204,13 @@ class SafeReachableSet:
         self._require_bounded()
         return np.asarray(self._cell.flux_pursuer(int(i) % N, method=method))
 
-    def flux_center(self, method="explicit"):
+    def flux_center(self, *, method: FluxMethod = "explicit") -> np.ndarray:
         """Centre flux ``dA/dmu``, shape (d,); equals ``-sum_i dA/dp_i`` (Lemma 1)."""
         self._require_bounded()
         return np.asarray(self._cell.flux_center(method=method))
 
-    def boundary(self, n=200):
-        """Points on the boundary and the index of the pursuer owning each.
+    def boundary(self, n: int = 200) -> tuple[np.ndarray, np.ndarray]:
+        """About ``n`` points on the boundary and the index of the pursuer owning each.
 
         Returns
         -------
@@ -219,11 +220,49 @@ class SafeReachableSet:
         self._require_bounded()
         return self._cell.boundary(n)
 
-    def plot(self, ax=None, velocities=None):
-        """Draw the set (see :func:`pursuit.plotting.plot_cell`); returns the axes."""
-        from .plotting import plot_cell
+    def mesh(self) -> BoundaryMesh:
+        """The boundary as a simplicial mesh (segments in 2-D, triangles in 3-D) with owners."""
+        self._require_bounded()
+        return self._cell.mesh()
+
+    def pieces(self, n: int = 200) -> list[BoundaryPiece]:
+        """The boundary split by owner (see :meth:`pursuit.cells.Cell.pieces`)."""
+        self._require_bounded()
+        return self._cell.pieces(n)
+
+    def plot(self, ax: Any = None, velocities: np.ndarray | None = None) -> Any:
+        """Draw the set (see :func:`pursuit.plot.plot_cell`, needs matplotlib); returns the axes."""
+        from .plot import plot_cell
 
         return plot_cell(self, ax=ax, velocities=velocities)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"SafeReachableSet(dim={self.dim}, pursuers={self._pursuers.shape[0]}, bounded={self.bounded})"
+
+
+def _checked_pursuers(estimate: Ellipsoid, pursuers: Any) -> np.ndarray:
+    """Pursuers as a read-only (N, d) float array; every problem named (class doc)."""
+    d = estimate.dim
+    if d not in (2, 3):
+        raise ValueError(f"the estimate must be 2-D or 3-D, got dimension {d}")
+    P = np.array(pursuers, dtype=float)
+    if P.ndim != 2 or P.shape[1] != d:
+        raise ValueError(f"pursuers must be an (N, {d}) array to match the estimate, got shape {P.shape}")
+    if P.shape[0] < 1:
+        raise ValueError("at least one pursuer is required")
+    if not np.isfinite(P).all():
+        bad = ~np.all(np.isfinite(P), axis=1)
+        raise ValueError(f"pursuer {int(np.argmax(bad))} has NaN or infinite coordinates")
+    inside = _inside_or_on(estimate, P)
+    if inside.any():
+        i = int(np.argmax(inside))
+        raise InvalidConfigurationError(f"pursuer {i} at {P[i].tolist()} is inside or on the estimate")
+    if P.shape[0] > 1:
+        size = float(np.abs(P - estimate.center).max()) + float(np.sqrt(max(estimate.eig[0][-1], 0.0)))
+        i, j = _pairs(P.shape[0])  # the N (N - 1) / 2 pairwise distances, vectorised
+        gap = np.sqrt(((P[i] - P[j]) ** 2).sum(axis=1))
+        if gap.min() <= COINCIDENT_RTOL * size:
+            k = int(np.argmin(gap))  # the first closest pair, as (i, j) with i < j
+            raise InvalidConfigurationError(f"pursuers {int(i[k])} and {int(j[k])} coincide")
+    P.flags.writeable = False
+    return P

@@ -1,6 +1,6 @@
 """Guaranteed (set-membership) estimation with ellipsoids."""
 
-from .ellipsoid import Ellipsoid
+from .ellipsoid import Ellipsoid, rank_tolerance
 from .errors import (
     EmptyIntersectionError,
     InconsistentMeasurementError,
@@ -29,5 +29,6 @@ from .outer import (
 __all__ += ["METHODS", "Measurement", "intersection", "minkowski_sum", "predict", "predict_update", "update"]
 
 from .filter import SetMembershipFilter  # noqa: E402
+from .projection import secular_multiplier  # noqa: E402
 
-__all__ += ["SetMembershipFilter"]
+__all__ += ["SetMembershipFilter", "rank_tolerance", "secular_multiplier"]

@@ -1,0 +1,150 @@
+"""What every safe-reachable cell provides, in any dimension.
+
+:class:`pursuit.SafeReachableSet` validates its inputs and delegates to a
+cell object: :class:`pursuit.cell2d.Cell2D` in the plane,
+:class:`pursuit.cell3d.Cell3D` in space.  Both implement the :class:`Cell`
+protocol fully, so code written against it (plots, policies, benchmarks)
+never asks which dimension it has.
+
+The boundary of a cell is a closed simplicial manifold of dimension
+``d - 1``: a closed polygon in 2-D (elements are segments), a closed
+triangle mesh in 3-D (elements are triangles).  Each element belongs to the
+pursuer that owns that part of the boundary.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal, Protocol, runtime_checkable
+
+import numpy as np
+
+__all__ = ["FLUX_METHODS", "BoundaryMesh", "BoundaryPiece", "Cell", "FluxMethod", "check_flux_method"]
+
+#: How a flux is integrated: paper eq. 6 (boundary Jacobian) or eq. 8 (implicit boundary).
+FLUX_METHODS = ("explicit", "implicit")
+FluxMethod = Literal["explicit", "implicit"]
+
+
+def check_flux_method(method: str) -> str:
+    """``method`` if it is one of :data:`FLUX_METHODS`, else a ``ValueError`` naming the choices."""
+    if method not in FLUX_METHODS:
+        raise ValueError(f"method must be one of {FLUX_METHODS}, got {method!r}")
+    return method
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
+@dataclass(frozen=True)
+class BoundaryMesh:
+    """A simplicial mesh of a cell's boundary.
+
+    Attributes
+    ----------
+    vertices : ndarray, shape (V, d)
+        Points on the boundary.
+    elements : ndarray of int, shape (M, d)
+        Vertex indices of each element: segments ``(i, j)`` in 2-D, triangles
+        ``(i, j, k)`` in 3-D, oriented so that the outward normal is
+        ``J (v_j - v_i)`` in 2-D (counter-clockwise) and
+        ``(v_j - v_i) x (v_k - v_i)`` in 3-D.
+    owner : ndarray of int, shape (M,)
+        Index of the pursuer owning each element.
+    """
+
+    vertices: np.ndarray
+    elements: np.ndarray
+    owner: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("vertices", "elements", "owner"):
+            object.__setattr__(self, name, _readonly(np.array(getattr(self, name))))
+
+    def piece(self, owner: int) -> BoundaryPiece:
+        """The elements owned by one pursuer, with only the vertices they use."""
+        elems = self.elements[self.owner == owner]
+        used, inverse = np.unique(elems, return_inverse=True)
+        return BoundaryPiece(int(owner), self.vertices[used], inverse.reshape(elems.shape))
+
+
+@dataclass(frozen=True)
+class BoundaryPiece:
+    """The part of a cell's boundary owned by one pursuer.
+
+    Attributes
+    ----------
+    owner : int
+        Pursuer index.
+    vertices : ndarray, shape (V, d)
+        Points of the piece; in 2-D they are ordered along the boundary
+        (counter-clockwise) so that ``vertices`` is a polyline.
+    elements : ndarray of int, shape (M, d)
+        Segments (2-D) or triangles (3-D) of the piece, indices into ``vertices``.
+    """
+
+    owner: int
+    vertices: np.ndarray
+    elements: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("vertices", "elements"):
+            object.__setattr__(self, name, _readonly(np.array(getattr(self, name))))
+
+
+@runtime_checkable
+class Cell(Protocol):
+    """The uncertainty-aware safe-reachable cell of one estimate and N pursuers in ``R^d``.
+
+    ``measure`` is the area (2-D) or volume (3-D); fluxes are its gradients
+    (paper eqs. 4, 6, 8).  Every method that needs a bounded cell raises
+    :class:`pursuit.errors.UnboundedCellError` otherwise.  Arrays returned
+    are read-only or fresh.
+    """
+
+    @property
+    def bounded(self) -> bool:
+        """True when every direction out of the estimate is bounded by some pursuer."""
+        ...
+
+    @property
+    def measure(self) -> float:
+        """Area (2-D) or volume (3-D); ``inf`` when unbounded."""
+        ...
+
+    @property
+    def owners_present(self) -> np.ndarray:
+        """Sorted indices of the pursuers owning part of the boundary."""
+        ...
+
+    def flux(self, method: FluxMethod = "explicit") -> np.ndarray:
+        """``dA/dp_i`` of every pursuer, shape (N, d)."""
+        ...
+
+    def flux_pursuer(self, i: int, method: FluxMethod = "explicit") -> np.ndarray:
+        """``dA/dp_i`` of one pursuer, shape (d,)."""
+        ...
+
+    def flux_center(self, method: FluxMethod = "explicit") -> np.ndarray:
+        """``dA/dmu``, shape (d,)."""
+        ...
+
+    def boundary(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """About ``n`` points on the boundary, shape (n', d), and each one's owner, shape (n',)."""
+        ...
+
+    def mesh(self) -> BoundaryMesh:
+        """The boundary as a simplicial mesh, each element with its owner."""
+        ...
+
+    def pieces(self, n: int = 200) -> list[BoundaryPiece]:
+        """The boundary split by owner.
+
+        2-D: one polyline per arc, counter-clockwise from the first arc
+        (an owner may hold several arcs), about ``n`` points in all.
+        3-D: one triangle patch per owner, sorted by owner (``n`` unused:
+        the patches are the cell's own mesh).
+        """
+        ...
