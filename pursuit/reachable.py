@@ -255,8 +255,8 @@ def _checked_pursuers(estimate: Ellipsoid, pursuers: Any) -> np.ndarray:
         raise ValueError(f"pursuer {int(np.argmax(bad))} has NaN or infinite coordinates")
     inside = _inside_or_on(estimate, P)
     if inside.any():
-        i = int(np.argmax(inside))
-        raise InvalidConfigurationError(f"pursuer {i} at {P[i].tolist()} is inside or on the estimate")
+        k = int(np.argmax(inside))
+        raise InvalidConfigurationError(f"pursuer {k} at {P[k].tolist()} is inside or on the estimate")
     if P.shape[0] > 1:
         size = float(np.abs(P - estimate.center).max()) + float(np.sqrt(max(estimate.eig[0][-1], 0.0)))
         i, j = _pairs(P.shape[0])  # the N (N - 1) / 2 pairwise distances, vectorised

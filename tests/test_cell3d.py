@@ -13,7 +13,10 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull, HalfspaceIntersection
 
-from pursuit.cell3d import Cell3D, UnboundedCellError, containment_margin, icosphere
+from pursuit import SafeReachableSet
+from pursuit.cell3d import Cell3D, containment_margin, icosphere
+from pursuit.cells import BoundaryMesh, Cell
+from pursuit.errors import UnboundedCellError
 from setmem import Ellipsoid
 
 #: Monte Carlo volume agreement (MC standard error is ~0.3 % with MC_POINTS).
@@ -60,6 +63,17 @@ def _config(seed, n=6, kind="generic", jitter=0.3):
         P = _surrounding_pursuers(rng, mu, n, 3.0, jitter)
         if containment_margin(mu, S, P) > 0.2:
             return mu, S, P
+
+
+def _cell(mu, S, P, **accuracy):
+    """``Cell3D`` of ``E(mu, S)`` (symmetrised by the Ellipsoid) and the pursuers ``P``."""
+    return Cell3D(Ellipsoid(mu, S), P, **accuracy)
+
+
+def _mesh(cell):
+    """The cell's boundary mesh as ``(vertices, triangles, owner)``."""
+    m = cell.mesh()
+    return m.vertices, m.elements, m.owner
 
 
 def _in_cell(E, P, X):
@@ -120,18 +134,23 @@ def test_icosphere_is_a_closed_oriented_unit_mesh():
     normal = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
     assert np.all(np.sum(normal * v[t[:, 0]], axis=1) > 0)  # counter-clockwise from outside
     assert len(edges) == 3 * len(t) // 2  # every edge shared twice
+    for k in range(3):  # column k of tri_edges is the edge from corner k to corner k + 1
+        np.testing.assert_array_equal(edges[tri_edges[:, k]], np.sort(t[:, [k, (k + 1) % 3]], axis=1))
     np.testing.assert_array_equal(icosphere(3)[0], v)  # cached
 
 
-@pytest.mark.parametrize("seed,n,kind", [(1, 6, "generic"), (2, 9, "generic"), (3, 7, "disc")])
+# the N = 9 case is part of the long run only (`pytest -m slow`): ~1.3 s each on 2 cores
+@pytest.mark.parametrize(
+    "seed,n,kind", [(1, 6, "generic"), pytest.param(2, 9, "generic", marks=pytest.mark.slow), (3, 7, "disc")]
+)
 def test_volume_matches_monte_carlo(seed, n, kind):
     # a moderate jitter keeps the cell compact, so that the box is well filled
     # and the Monte Carlo error (~sqrt((1-f)/(f MC_POINTS)), f the filled
     # fraction) stays well below MC_RTOL
     mu, S, P = _config(seed, n, kind, jitter=0.15)
-    cell = Cell3D(mu, S, P)
-    assert cell.bounded and np.isfinite(cell.area)
-    V, _, _ = cell.mesh()
+    cell = _cell(mu, S, P)
+    assert cell.bounded and np.isfinite(cell.measure)
+    V, _, _ = _mesh(cell)
     lo, hi = V.min(axis=0), V.max(axis=0)
     pad = 0.05 * (hi - lo)
     lo, hi = lo - pad, hi + pad
@@ -145,12 +164,12 @@ def test_volume_matches_monte_carlo(seed, n, kind):
     f = inside.mean()
     assert np.sqrt((1 - f) / (f * MC_POINTS)) < MC_RTOL / 3
     mc = f * np.prod(hi - lo)
-    assert cell.area == pytest.approx(mc, rel=MC_RTOL)
+    assert cell.measure == pytest.approx(mc, rel=MC_RTOL)
 
 
 def test_volume_converges_with_level():
     mu, S, P = _config(4)
-    vols = [Cell3D(mu, S, P, level=k).area for k in (3, 4, 5)]
+    vols = [_cell(mu, S, P, level=k).measure for k in (3, 4, 5)]
     # errors shrink, and level 4 is within 1e-3 of level 5
     assert abs(vols[1] - vols[2]) < abs(vols[0] - vols[2])
     assert vols[1] == pytest.approx(vols[2], rel=1e-3)
@@ -161,7 +180,7 @@ def test_symmetric_configuration_has_symmetric_flux():
     mu = np.zeros(3)
     S = np.diag([0.3, 0.2, 0.1]) ** 2
     P = 2.0 * np.vstack([np.eye(3), -np.eye(3)])
-    cell = Cell3D(mu, S, P)
+    cell = _cell(mu, S, P)
     # symmetric configuration: the flux of opposite pursuers is opposite, Lemma 1 gives 0
     F = cell.flux()
     np.testing.assert_allclose(F[:3], -F[3:], atol=SYMMETRY_RTOL * np.abs(F).max())
@@ -180,7 +199,7 @@ def _fd_volume(make, x0, h):
 @pytest.mark.parametrize("seed,kind", [(5, "generic"), (6, "disc")])
 def test_flux_matches_finite_differences(seed, kind):
     mu, S, P = _config(seed, 6, kind)
-    cell = Cell3D(mu, S, P)
+    cell = _cell(mu, S, P)
     Fe, Fi = cell.flux("explicit"), cell.flux("implicit")
     scale = np.abs(Fe).max()
     h = FD_STEP * np.max(np.linalg.norm(P - mu, axis=1))
@@ -189,7 +208,7 @@ def test_flux_matches_finite_differences(seed, kind):
         def vol(p, i=i):
             Q = P.copy()
             Q[i] = p
-            return Cell3D(mu, S, Q).area
+            return _cell(mu, S, Q).measure
 
         fd = _fd_volume(vol, P[i], h)
         assert np.linalg.norm(Fe[i] - fd) <= FLUX_RTOL * scale
@@ -203,10 +222,10 @@ def test_flux_matches_finite_differences(seed, kind):
 @pytest.mark.parametrize("seed,kind", [(7, "generic"), (8, "segment")])
 def test_center_flux_lemma1_and_finite_differences(seed, kind):
     mu, S, P = _config(seed, 6, kind)
-    cell = Cell3D(mu, S, P)
+    cell = _cell(mu, S, P)
     scale = np.abs(cell.flux()).max()
     h = FD_STEP * np.max(np.linalg.norm(P - mu, axis=1))
-    fd = _fd_volume(lambda m: Cell3D(m, S, P).area, mu, h)
+    fd = _fd_volume(lambda m: _cell(m, S, P).measure, mu, h)
     for method in ("explicit", "implicit"):
         Fc = cell.flux_center(method)
         lemma = -cell.flux(method).sum(axis=0)
@@ -217,8 +236,8 @@ def test_center_flux_lemma1_and_finite_differences(seed, kind):
 def test_point_estimate_is_the_exact_voronoi_cell():
     mu, _, P = _config(9, 8)
     vol, faces = _voronoi(mu, P)
-    cell = Cell3D(mu, np.zeros((3, 3)), P)
-    assert cell.area == pytest.approx(vol, rel=VORONOI_EXACT_RTOL)
+    cell = _cell(mu, np.zeros((3, 3)), P)
+    assert cell.measure == pytest.approx(vol, rel=VORONOI_EXACT_RTOL)
     exact = _voronoi_flux(mu, P, faces)
     scale = np.abs(exact).max()
     for method in ("explicit", "implicit"):
@@ -235,8 +254,8 @@ def test_small_uncertainty_converges_to_voronoi():
     shape = _random_spd(np.random.default_rng(11), 1.0)
     errs = []
     for eps in (1e-1, 1e-2, 1e-3):
-        cell = Cell3D(mu, eps**2 * shape, P)
-        errs.append((abs(cell.area - vol) / vol, np.abs(cell.flux() - exact).max() / np.abs(exact).max()))
+        cell = _cell(mu, eps**2 * shape, P)
+        errs.append((abs(cell.measure - vol) / vol, np.abs(cell.flux() - exact).max() / np.abs(exact).max()))
     errs = np.array(errs)
     # first order in the ellipsoid's size, and below 1 % at eps = 1e-3
     assert np.all(np.diff(errs[:, 0]) < 0) and np.all(np.diff(errs[:, 1]) < 0)
@@ -255,12 +274,14 @@ def test_unbounded_configurations(case):
     else:  # surrounding the ellipsoid, but in one plane
         t = np.linspace(0, 2 * np.pi, 7)[:-1]
         P = 3.0 * np.column_stack([np.cos(t), np.sin(t), np.zeros(6)])
-    cell = Cell3D(mu, S, P)
-    assert cell.bounded is False and cell.area == float("inf")
+    cell = _cell(mu, S, P)
+    assert cell.bounded is False and cell.measure == float("inf")
+    assert cell.owners_present.size == 0
     for call in (
         cell.flux,
         cell.flux_center,
         cell.mesh,
+        cell.pieces,
         lambda: cell.boundary(10),
         lambda: cell.flux_pursuer(0),
     ):
@@ -308,7 +329,7 @@ def test_boundedness_certificate_matches_brute_force():
         band = lip * spacing  # the sampled min exceeds the true min by at most this
         m = containment_margin(mu, S, P)
         brute = _brute_min(mu, S, P, BRUTE_POINTS)
-        cell = Cell3D(mu, S, P, level=2)
+        cell = _cell(mu, S, P, level=2)
         assert cell.bounded == (m > 0)
         if m > 0:
             # identity: min_n h_P(n) - h_E(n) equals the facet margin when E is inside P
@@ -324,9 +345,9 @@ def test_boundedness_certificate_matches_brute_force():
 def test_boundary_and_mesh_points_lie_on_the_boundary(kind):
     mu, S, P = _config(14, 6, kind)
     E = Ellipsoid(mu, S)
-    cell = Cell3D(mu, S, P, level=3)
+    cell = _cell(mu, S, P, level=3)
     X, own = cell.boundary(400)
-    V, T, towner = cell.mesh()
+    V, T, towner = _mesh(cell)
     assert X.shape == (400, 3) and own.shape == (400,) and T.shape[1] == 3
     assert towner.shape == (len(T),) and set(np.unique(own)) <= set(cell.owners_present.tolist())
     for pts, o in ((X, own), (V, None)):
@@ -342,25 +363,25 @@ def test_boundary_and_mesh_points_lie_on_the_boundary(kind):
 @pytest.mark.parametrize("kind", ["generic", "disc"])
 def test_mesh_is_closed_and_outward(kind):
     mu, S, P = _config(15, 8, kind)
-    cell = Cell3D(mu, S, P, level=3)
-    V, T, _ = cell.mesh()
+    cell = _cell(mu, S, P, level=3)
+    V, T, _ = _mesh(cell)
     A = 0.5 * np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]])
     # a closed surface has zero total area vector
     assert np.linalg.norm(A.sum(axis=0)) <= 1e-12 * np.linalg.norm(A, axis=1).sum()
-    assert cell.area > Ellipsoid(mu, S).volume > 0 or kind == "disc"
+    assert cell.measure > Ellipsoid(mu, S).volume > 0 or kind == "disc"
 
 
 def test_quadratic_triangles_are_exact_for_a_point_and_converge():
     """order=2 (curved triangles): Sigma = 0 stays exact, a full ellipsoid beats order=1."""
     mu, _, P = _config(9, 8)
     vol, faces = _voronoi(mu, P)
-    cell = Cell3D(mu, np.zeros((3, 3)), P, level=3, order=2)
-    assert cell.area == pytest.approx(vol, rel=VORONOI_EXACT_RTOL)
+    cell = _cell(mu, np.zeros((3, 3)), P, level=3, order=2)
+    assert cell.measure == pytest.approx(vol, rel=VORONOI_EXACT_RTOL)
     exact = _voronoi_flux(mu, P, faces)
     np.testing.assert_allclose(cell.flux(), exact, atol=VORONOI_EXACT_RTOL * np.abs(exact).max() * 10)
     mu, S, P = _config(4)
-    ref = Cell3D(mu, S, P, level=6, order=1).area
-    assert abs(Cell3D(mu, S, P, level=3, order=2).area - ref) < abs(Cell3D(mu, S, P, level=4).area - ref)
+    ref = _cell(mu, S, P, level=6, order=1).measure
+    assert abs(_cell(mu, S, P, level=3, order=2).measure - ref) < abs(_cell(mu, S, P, level=4).measure - ref)
 
 
 #: Default mesh (quadratic triangles on the true ownership curves) against an
@@ -374,11 +395,11 @@ DEFAULT_FLUX_RTOL = 1e-3
 @pytest.mark.parametrize("seed,kind", [(5, "generic"), (6, "disc"), (8, "segment")])
 def test_default_mesh_matches_extrapolated_flat_meshes(seed, kind):
     mu, S, P = _config(seed, 6, kind)
-    coarse, fine = (Cell3D(mu, S, P, level=k, order=1, exact_crossings=False) for k in (5, 6))
-    vol = (4.0 * fine.area - coarse.area) / 3.0
+    coarse, fine = (_cell(mu, S, P, level=k, order=1, exact_crossings=False) for k in (5, 6))
+    vol = (4.0 * fine.measure - coarse.measure) / 3.0
     flux = (4.0 * fine.flux() - coarse.flux()) / 3.0
-    cell = Cell3D(mu, S, P)
-    assert cell.area == pytest.approx(vol, rel=DEFAULT_VOLUME_RTOL)
+    cell = _cell(mu, S, P)
+    assert cell.measure == pytest.approx(vol, rel=DEFAULT_VOLUME_RTOL)
     for method in ("explicit", "implicit"):
         err = np.abs(cell.flux(method) - flux).max() / np.abs(flux).max()
         assert err <= DEFAULT_FLUX_RTOL
@@ -386,11 +407,11 @@ def test_default_mesh_matches_extrapolated_flat_meshes(seed, kind):
 
 def _cut_vertex_gaps(cell):
     """Relative gap of the two largest kappa at the mesh's cut vertices."""
-    m = cell._mesh
+    m = cell._surface  # the mesh in the cell's own frame, with kappa at every node
     n_base = len(icosphere(cell.level + (cell.order == 2))[0])
-    corners = m["elems"][:, :3]
+    corners = m.elems[:, :3]
     cut = np.unique(corners[corners >= n_base])  # vertices added by the cuts
-    k = np.sort(m["kappa"][cut], axis=1)
+    k = np.sort(m.nodes.kappa[cut], axis=1)
     return (k[:, -1] - k[:, -2]) / k[:, -1]
 
 
@@ -399,8 +420,8 @@ def _cut_vertex_gaps(cell):
 def test_cut_vertices_lie_on_the_true_ownership_curves(kind, order):
     """exact_crossings: kappa_a = kappa_b at the cut vertices, not only in the linear model."""
     mu, S, P = _config(15, 8, kind)
-    exact = _cut_vertex_gaps(Cell3D(mu, S, P, level=3, order=order))
-    linear = _cut_vertex_gaps(Cell3D(mu, S, P, level=3, order=order, exact_crossings=False))
+    exact = _cut_vertex_gaps(_cell(mu, S, P, level=3, order=order))
+    linear = _cut_vertex_gaps(_cell(mu, S, P, level=3, order=order, exact_crossings=False))
     assert len(exact) == len(linear) > 50  # same topology of the cut
     assert np.median(exact) < 1e-5 and np.median(exact) < 1e-2 * np.median(linear)
     assert np.percentile(exact, 90) < 1e-4
@@ -414,8 +435,8 @@ def test_cut_vertices_lie_on_the_true_ownership_curves(kind, order):
 def test_mesh_is_closed_for_every_option(kind, order, exact):
     """Moved crossings are shared by both triangles of an edge: still watertight."""
     mu, S, P = _config(15, 8, kind)
-    cell = Cell3D(mu, S, P, level=3, order=order, exact_crossings=exact)
-    V, T, _ = cell.mesh()
+    cell = _cell(mu, S, P, level=3, order=order, exact_crossings=exact)
+    V, T, _ = _mesh(cell)
     A = 0.5 * np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]])
     assert np.linalg.norm(A.sum(axis=0)) <= 1e-12 * np.linalg.norm(A, axis=1).sum()
 
@@ -424,7 +445,135 @@ def test_mesh_is_closed_for_every_option(kind, order, exact):
 def test_point_estimate_stays_exact_with_either_order(order):
     mu, _, P = _config(9, 8)
     vol, faces = _voronoi(mu, P)
-    cell = Cell3D(mu, np.zeros((3, 3)), P, order=order)
-    assert cell.area == pytest.approx(vol, rel=VORONOI_EXACT_RTOL)
+    cell = _cell(mu, np.zeros((3, 3)), P, order=order)
+    assert cell.measure == pytest.approx(vol, rel=VORONOI_EXACT_RTOL)
     exact = _voronoi_flux(mu, P, faces)
     np.testing.assert_allclose(cell.flux(), exact, atol=VORONOI_EXACT_RTOL * np.abs(exact).max() * 10)
+
+
+# ----------------------------------------------------------------------
+# the Cell protocol: pieces, settings, read-only results
+
+#: Piece vertices shared with another piece (cut vertices) lie on the TRUE
+#: crease only to the accuracy of one root iteration (see the cut-vertex test
+#: above: median ~1e-6, a few near the rim of a flat set ~1e-2).  So do the
+#: midpoint nodes of quadratic triangles whose side chords cross the curved
+#: crease (a fraction below PIECE_OFF_FRACTION of the others).  For Sigma = 0
+#: the crease is exact and ON_BOUNDARY_RTOL holds at every vertex, as it does at
+#: the unshared vertices of flat triangles (icosphere vertices of the owner).
+CREASE_MEDIAN_RTOL = 1e-5
+CREASE_MAX_RTOL = 3e-2
+PIECE_OFF_FRACTION = 0.01
+
+
+@pytest.mark.parametrize(
+    "kind,order", [("point", 2), ("generic", 1), ("disc", 1), ("generic", 2), ("disc", 2)]
+)
+def test_pieces_cover_the_mesh_and_lie_on_their_owners_boundary(kind, order):
+    if kind == "point":
+        mu, _, P = _config(16, 8)
+        S = np.zeros((3, 3))
+    else:
+        mu, S, P = _config(16, 8, kind)
+    E = Ellipsoid(mu, S)
+    cell = _cell(mu, S, P, level=3, order=order)
+    V, T, owner = _mesh(cell)
+    pieces = cell.pieces()
+    assert [p.owner for p in pieces] == cell.owners_present.tolist() == np.unique(owner).tolist()
+    # every mesh triangle is in exactly one piece, the one of its owner (corners compared bit for bit)
+    from_pieces = sorted((p.owner, p.vertices[t].tobytes()) for p in pieces for t in p.elements)
+    assert from_pieces == sorted((int(o), V[t].tobytes()) for t, o in zip(T, owner))
+    pieces_of = {}  # vertex -> number of pieces that have it
+    for p in pieces:
+        assert not p.vertices.flags.writeable and not p.elements.flags.writeable
+        np.testing.assert_array_equal(np.unique(p.elements), np.arange(len(p.vertices)))  # no stray vertex
+        for q in p.vertices:
+            pieces_of[q.tobytes()] = pieces_of.get(q.tobytes(), 0) + 1
+    gaps, shared = [], []
+    for p in pieces:
+        q = p.vertices
+        # dist(q, E) = |q - p_owner|, relative to the size of q
+        gaps.append(
+            np.abs(E.distance(q) - np.linalg.norm(q - P[p.owner], axis=1)) / np.linalg.norm(q - mu, axis=1)
+        )
+        shared.append(np.array([pieces_of[x.tobytes()] > 1 for x in q]))
+    gap, shared = np.concatenate(gaps), np.concatenate(shared)
+    assert shared.sum() > 50 and np.all(gap <= CREASE_MAX_RTOL)
+    if kind == "point":
+        assert np.all(gap <= ON_BOUNDARY_RTOL)
+    elif order == 1:
+        assert np.all(gap[~shared] <= ON_BOUNDARY_RTOL)
+    else:
+        assert np.mean(gap[~shared] > ON_BOUNDARY_RTOL) <= PIECE_OFF_FRACTION
+    assert np.median(gap[shared]) <= CREASE_MEDIAN_RTOL
+
+
+@pytest.mark.parametrize(
+    "settings,error",
+    [
+        ({"level": -1}, ValueError),
+        ({"level": 2.5}, TypeError),
+        ({"level": "3"}, TypeError),
+        ({"level": True}, TypeError),
+        ({"order": 3}, ValueError),
+        ({"order": 0}, ValueError),
+        ({"order": 2.0}, TypeError),
+        ({"exact_crossings": "yes"}, TypeError),
+        ({"exact_crossings": 1}, TypeError),
+        ({"resolution": 3}, TypeError),  # unknown setting
+    ],
+)
+def test_bad_accuracy_settings_are_rejected(settings, error):
+    mu, S, P = _config(1)
+    with pytest.raises(error, match=next(iter(settings))):
+        _cell(mu, S, P, **settings)
+    with pytest.raises(error, match=next(iter(settings))):  # the facade passes them through
+        SafeReachableSet(Ellipsoid(mu, S), P, **settings)
+
+
+def test_accuracy_settings_are_keyword_only_and_kept():
+    mu, S, P = _config(1)
+    E = Ellipsoid(mu, S)
+    with pytest.raises(TypeError):
+        Cell3D(E, P, 2)
+    cell = Cell3D(E, P, level=np.int64(2), order=1, exact_crossings=np.bool_(False))
+    assert (cell.level, cell.order, cell.exact_crossings) == (2, 1, False)
+    assert type(cell.level) is int and type(cell.exact_crossings) is bool
+    default = Cell3D(E, P)
+    assert (default.level, default.order, default.exact_crossings) == (3, 2, True)
+
+
+def test_bad_estimate_or_pursuers_are_rejected():
+    mu, S, P = _config(1)
+    with pytest.raises(TypeError, match="Ellipsoid"):
+        Cell3D((mu, S), P)
+    with pytest.raises(TypeError, match="3-D"):
+        Cell3D(Ellipsoid(mu[:2], S[:2, :2]), P[:, :2])
+    with pytest.raises(ValueError, match=r"\(N, 3\)"):
+        Cell3D(Ellipsoid(mu, S), P[:, :2])
+
+
+def test_cell_protocol_read_only_and_fresh_results():
+    mu, S, P = _config(1)
+    cell = _cell(mu, S, P, level=2)
+    assert isinstance(cell, Cell)
+    mesh = cell.mesh()
+    assert isinstance(mesh, BoundaryMesh) and mesh.elements.shape[1] == 3
+    for arr in (mesh.vertices, mesh.elements, mesh.owner, cell.owners_present, cell.pursuers):
+        assert not arr.flags.writeable
+    for method in ("explicit", "implicit"):
+        F = cell.flux(method)
+        F[:] = 0.0  # a fresh array: the cell's own is untouched
+        assert np.abs(cell.flux(method)).max() > 0
+        with pytest.raises(ValueError, match="method"):
+            cell.flux(method[:-1])
+    with pytest.raises(ValueError, match="method"):
+        cell.flux_center("exact")
+    with pytest.raises(ValueError, match="method"):
+        cell.flux_pursuer(0, "exact")
+    with pytest.raises(IndexError):
+        cell.flux_pursuer(len(P))
+    assert cell.margin == containment_margin(mu, Ellipsoid(mu, S).shape, P) > 0
+    S3 = SafeReachableSet(Ellipsoid(mu, S), P, level=2)
+    assert S3.volume == cell.measure and "volume=" in repr(cell)
+    np.testing.assert_array_equal(S3.flux(), cell.flux())

@@ -1,0 +1,36 @@
+r"""The 3-D uncertainty-aware safe-reachable cell and its volume flux.
+
+The cell of an evader known to lie in the ellipsoid ``E = E(mu, Sigma)``,
+chased by pursuers ``p_1 .. p_N``, is (paper eq. 3, Fig. 6)
+
+.. math::  V_E = \{q \mid \operatorname{dist}(q, E) \le \min_i |q - p_i|\}.
+
+Each module holds one idea and its mathematics:
+
+:mod:`~pursuit.cell3d.bundle`
+    the normal-bundle parametrisation by the unit sphere, ``kappa_i`` and owners;
+:mod:`~pursuit.cell3d.margin`
+    the exact boundedness certificate :func:`containment_margin`;
+:mod:`~pursuit.cell3d.sphere`
+    the icosphere and the Fibonacci sphere;
+:mod:`~pursuit.cell3d.clipping`
+    the ownership pieces of mixed triangles (linear cut);
+:mod:`~pursuit.cell3d.crossings`
+    the cut moved onto the true ownership curves;
+:mod:`~pursuit.cell3d.fan`
+    the pieces' triangles and the nodes of quadratic triangles;
+:mod:`~pursuit.cell3d.quadrature`
+    the element quadrature and the volume by the divergence theorem;
+:mod:`~pursuit.cell3d.surface`
+    the meshed boundary surface, composing the above;
+:mod:`~pursuit.cell3d.cell`
+    :class:`Cell3D`: volume, flux (explicit and implicit) and boundary.
+"""
+
+from __future__ import annotations
+
+from .cell import DEFAULT_LEVEL, Cell3D
+from .margin import containment_margin
+from .sphere import Icosphere, icosphere
+
+__all__ = ["DEFAULT_LEVEL", "Cell3D", "Icosphere", "containment_margin", "icosphere"]

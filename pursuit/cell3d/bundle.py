@@ -1,0 +1,136 @@
+r"""Normal-bundle evaluation of the cell: closest points, normals, ``kappa``, owners.
+
+Every point outside the convex set ``E`` is ``q = a + t n`` for a unique pair
+``(a, n)`` of the normal bundle of ``E`` (``a`` the closest point of ``E``,
+``n`` a unit outward normal there) and ``t = dist(q, E) > 0``.  Along such a
+ray ``|q - p_i| >= t`` holds exactly for ``t <= r_i`` with
+
+.. math::  r_i = \frac{|p_i - a|^2}{2 (p_i - a)^T n}
+           = \frac{1}{\kappa_i},\qquad
+           \kappa_i = \frac{2 (p_i - a)^T n}{|p_i - a|^2},
+
+and for every ``t`` when ``kappa_i <= 0`` (pursuer ``i`` never bounds the
+ray).  The cell is ``E`` plus the segments ``0 <= t <= r = 1 / max_i kappa_i``;
+the pursuer attaining the maximum owns that point of the boundary.  Working
+with ``kappa`` keeps every quantity finite.
+
+The normal bundle is parametrised by the unit sphere through the nearest-point
+map of a sphere around ``mu``: for a unit vector ``u``, ``z = mu + R u`` with
+``R = 2 sqrt(lambda_max(Sigma))`` lies outside ``E``, ``a = proj_E(z)`` and
+``n = (z - a)/|z - a|``.  This is a bijection ``S^2 -> normal bundle`` for
+every positive semidefinite ``Sigma``: for a full ellipsoid, for flat discs
+and segments (whose faces carry a whole family of ``a`` with one normal, which
+the classic parametrisation by ``n`` alone misses) and for ``Sigma = 0``
+(``a = mu``, ``n = u``: the ordinary Voronoi cell of ``mu``).
+
+Everything here works in the eigenframe of ``Sigma`` relative to ``mu``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from setmem import secular_multiplier
+
+from .vectors import unit
+
+__all__ = ["BundlePoints", "NormalBundle"]
+
+
+class BundlePoints(NamedTuple):
+    """Cell data at ``m`` unit parameters (eigenframe, relative to ``mu``).
+
+    Attributes
+    ----------
+    a : ndarray, shape (m, 3)
+        Closest points of ``E``.
+    n : ndarray, shape (m, 3)
+        Unit outward normals of ``E`` there.
+    q : ndarray, shape (m, 3)
+        Boundary points of the cell, ``a + n / max_i kappa_i``.
+    kappa : ndarray, shape (m, N)
+        ``kappa_i`` of every pursuer (see module notes).
+    owner : ndarray of int, shape (m,)
+        The pursuer attaining ``max_i kappa_i``.
+    """
+
+    a: np.ndarray
+    n: np.ndarray
+    q: np.ndarray
+    kappa: np.ndarray
+    owner: np.ndarray
+
+
+@dataclass(frozen=True)
+class NormalBundle:
+    """The normal bundle of ``E(mu, Sigma)`` and the pursuers, in the eigenframe of ``Sigma``.
+
+    Attributes
+    ----------
+    w : ndarray, shape (3,)
+        Eigenvalues of ``Sigma`` (ascending, round-off zeros set to 0).
+    radius : float
+        ``R = 2 sqrt(lambda_max)``, radius of the parametrising sphere.
+    pursuers : ndarray, shape (N, 3)
+        ``V^T (p_i - mu)``: pursuers in the eigenframe relative to ``mu``.
+    pursuers_sq : ndarray, shape (N,)
+        Their squared norms.
+    """
+
+    w: np.ndarray
+    radius: float
+    pursuers: np.ndarray
+    pursuers_sq: np.ndarray
+
+    @classmethod
+    def from_eig(cls, w: np.ndarray, V: np.ndarray, center: np.ndarray, pursuers: np.ndarray) -> NormalBundle:
+        """From the eigenpairs ``(w, V)`` of ``Sigma``, the centre ``mu`` and the pursuers (N, 3)."""
+        wmax = max(float(w[-1]), 0.0)
+        P = (pursuers - center) @ V  # pursuers in the eigenframe
+        Psq = np.sum(P**2, axis=1)
+        P.flags.writeable = False
+        Psq.flags.writeable = False
+        return cls(w, float(2.0 * np.sqrt(wmax)), P, Psq)
+
+    def closest(self, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Normal-bundle pairs ``(a, n)`` of the unit parameters ``U`` (m, 3)."""
+        if self.radius == 0.0:
+            return np.zeros_like(U), U
+        w = self.w
+        Z = self.radius * U
+        t = secular_multiplier(w, Z)
+        pos = w > 0
+        A = np.zeros_like(Z)
+        A[:, pos] = w[pos] * Z[:, pos] / (w[pos] + t[:, None])  # zero on null axes
+        return A, unit(Z - A)
+
+    def _kappa(self, a: np.ndarray, n: np.ndarray) -> np.ndarray:
+        """``kappa_i`` (m, N) of the pairs ``(a, n)``."""
+        P = self.pursuers
+        Pn = n @ P.T  # p_i^T n
+        an = np.sum(a * n, axis=1)
+        nsq = self.pursuers_sq[None, :] - 2.0 * (a @ P.T) + np.sum(a * a, axis=1)[:, None]
+        return 2.0 * (Pn - an[:, None]) / nsq
+
+    def kappa(self, U: np.ndarray) -> np.ndarray:
+        """``kappa_i`` (m, N) at the unit parameters ``U`` (m, 3)."""
+        return self._kappa(*self.closest(U))
+
+    def evaluate(self, U: np.ndarray) -> BundlePoints:
+        """Pointwise cell data at the unit parameters ``U``, shape (m, 3)."""
+        a, n = self.closest(U)
+        kappa = self._kappa(a, n)
+        owner = np.argmax(kappa, axis=1)
+        kmax = kappa[np.arange(len(owner)), owner]
+        # a bounded cell has kmax > 0 everywhere; guard round-off near-critical
+        r = 1.0 / np.maximum(kmax, 1e-300)
+        return BundlePoints(a, n, a + r[:, None] * n, kappa, owner)
+
+    def gap(self, U: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """``kappa_a - kappa_b`` at the directions ``U`` (m, 3) (normalised here), pairs (m,)."""
+        kappa = self.kappa(unit(U))
+        r = np.arange(len(U))
+        return kappa[r, a] - kappa[r, b]

@@ -1,0 +1,331 @@
+"""The 3-D cell: volume, volume flux and boundary of ``V_E`` (paper eq. 3, Fig. 6).
+
+The boundary surface is meshed by :mod:`pursuit.cell3d.surface`.  On the
+piece of pursuer ``i`` (``dS`` surface area, ``nu`` the unit outward normal
+of the cell surface, ``w = (q - p_i)/|q - p_i|``):
+
+explicit (Prop. 1, the boundary moves with ``dq/dp_i = n (dr_i/dp_i)^T``)
+    ``dV/dp_i = int (p_i - q)/((p_i - a)^T n) (n^T nu) dS``
+implicit (Prop. 2 with ``f_i = dist(q, E) - |q - p_i|``)
+    ``dV/dp_i = - int w / |n - w| dS``
+
+and ``dV/dmu = int n / |n - w| dS = - sum_i dV/dp_i`` (Lemma 1).  As
+``Sigma -> 0`` these tend to ``A_i (p_i - c_i)/|p_i - mu|`` with the area
+``A_i`` and centroid ``c_i`` of the shared Voronoi face (move-to-centroid).
+"""
+
+from __future__ import annotations
+
+import functools
+import numbers
+
+import numpy as np
+
+from setmem import Ellipsoid
+
+from ..cells import BoundaryMesh, BoundaryPiece, FluxMethod, check_flux_method
+from ..errors import UnboundedCellError
+from .bundle import NormalBundle
+from .margin import containment_margin
+from .sphere import fibonacci_sphere
+from .surface import SurfaceMesh, build_surface
+from .vectors import unit
+
+__all__ = ["DEFAULT_LEVEL", "Cell3D"]
+
+#: Default icosphere subdivision level (10 * 4**level + 2 vertices); with the
+#: default quadratic triangles its cost is that of flat ones at level 4.
+DEFAULT_LEVEL = 3
+
+
+def _check_accuracy(level: object, order: object, exact_crossings: object) -> tuple[int, int, bool]:
+    """The accuracy settings as ``(level, order, exact_crossings)``, or a ``ValueError``/``TypeError``."""
+    if level is None:
+        level = DEFAULT_LEVEL
+    if not isinstance(level, numbers.Integral) or isinstance(level, bool):
+        raise TypeError(f"level must be an integer >= 0 (or None for {DEFAULT_LEVEL}), got {level!r}")
+    if level < 0:
+        raise ValueError(f"level must be >= 0, got {level}")
+    if not isinstance(order, numbers.Integral) or isinstance(order, bool):
+        raise TypeError(f"order must be the integer 1 (flat) or 2 (quadratic triangles), got {order!r}")
+    if order not in (1, 2):
+        raise ValueError(f"order must be 1 (flat) or 2 (quadratic triangles), got {order!r}")
+    if not isinstance(exact_crossings, (bool, np.bool_)):
+        raise TypeError(f"exact_crossings must be True or False, got {exact_crossings!r}")
+    return int(level), int(order), bool(exact_crossings)
+
+
+class Cell3D:
+    """Uncertainty-aware safe-reachable cell of an ellipsoid in 3-D (:class:`pursuit.cells.Cell`).
+
+    Parameters
+    ----------
+    estimate : setmem.Ellipsoid
+        The evader's uncertainty ellipsoid ``E(mu, Sigma)``, dimension 3
+        (singular ``Sigma`` allowed, ``0`` is the point ``mu``).
+    pursuers : ndarray, shape (N, 3)
+        Pursuer positions, all outside the ellipsoid.
+    level : int, optional
+        Icosphere level of the surface mesh (default :data:`DEFAULT_LEVEL`).
+    order : {1, 2}, optional
+        1: flat triangles (volume error ``O(h^2)``).  2 (default): quadratic
+        triangles through the exactly mapped edge midpoints, 6-point
+        degree-4 rule (exact for ``Sigma = 0``).
+    exact_crossings : bool, optional
+        Place the ownership curves on the true ``kappa_i = kappa_j`` (default)
+        instead of the crossing of the linearly interpolated ``kappa``.  With
+        ``order = 2`` this takes the level-3 errors from ~3e-4 (volume) and
+        ~6e-3 (flux) to ~1e-5 and ~1e-4; for flat triangles it helps the
+        flux a little and not the volume (their ``O(h^2)`` shape error
+        dominates).
+
+    Raises
+    ------
+    TypeError, ValueError
+        For an estimate that is not a 3-D :class:`setmem.Ellipsoid`,
+        pursuers not of shape (N, 3), or invalid accuracy settings.
+
+    Notes
+    -----
+    Pursuers are otherwise trusted (the facade
+    :class:`pursuit.SafeReachableSet` validates them).  The work happens in
+    the eigenbasis of ``Sigma`` relative to ``mu`` (the eigendecomposition
+    cached by the estimate); results are rotated back.  The surface is
+    meshed on first use.  The default (level 3, quadratic triangles, exact
+    crossings) is accurate to ~1e-5 in the volume and ~1e-4 in the flux
+    (relative to the largest pursuer flux) on generic and flat ellipsoids,
+    measured against Richardson-extrapolated flat meshes of level 6 and 7
+    (``benchmarks/bench_pursuit.py``); flat triangles at level 4 have ~1e-3.
+    """
+
+    def __init__(
+        self,
+        estimate: Ellipsoid,
+        pursuers: np.ndarray,
+        *,
+        level: int | None = None,
+        order: int = 2,
+        exact_crossings: bool = True,
+    ) -> None:
+        self._level, self._order, self._exact_crossings = _check_accuracy(level, order, exact_crossings)
+        if not isinstance(estimate, Ellipsoid) or estimate.dim != 3:
+            raise TypeError(f"estimate must be a 3-D setmem.Ellipsoid, got {estimate!r}")
+        P = np.asarray(pursuers, dtype=float)
+        if P.ndim != 2 or P.shape[1] != 3:
+            raise ValueError(f"pursuers must be an (N, 3) array, got shape {P.shape}")
+        if P.flags.writeable:
+            P = P.copy()
+            P.flags.writeable = False
+        w, V = estimate.eig
+        self._estimate = estimate
+        self._pursuers = P
+        self._V = V
+        self._bundle = NormalBundle.from_eig(w, V, estimate.center, P)
+        self._margin = containment_margin(estimate.center, estimate.shape, P)
+
+    # ------------------------------------------------------------------
+    @property
+    def estimate(self) -> Ellipsoid:
+        """The estimate ``E(mu, Sigma)``."""
+        return self._estimate
+
+    @property
+    def pursuers(self) -> np.ndarray:
+        """Pursuer positions, read-only, shape (N, 3)."""
+        return self._pursuers
+
+    @property
+    def level(self) -> int:
+        """Icosphere level of the surface mesh."""
+        return self._level
+
+    @property
+    def order(self) -> int:
+        """1: flat triangles, 2: quadratic triangles."""
+        return self._order
+
+    @property
+    def exact_crossings(self) -> bool:
+        """Whether the ownership curves are placed on the true ``kappa_i = kappa_j``."""
+        return self._exact_crossings
+
+    @property
+    def margin(self) -> float:
+        """``min_k b_k - h_E(a_k)`` over the facets of the pursuers' hull (:func:`containment_margin`)."""
+        return self._margin
+
+    @property
+    def bounded(self) -> bool:
+        """Exact certificate ``E subset int conv{p_i}`` (``margin > 0``)."""
+        return bool(self._margin > 0.0)
+
+    @property
+    def measure(self) -> float:
+        """The volume of the cell; ``inf`` when unbounded."""
+        return self._surface.volume if self.bounded else float("inf")
+
+    @property
+    def owners_present(self) -> np.ndarray:
+        """Sorted indices of the pursuers owning part of the boundary, read-only, shape (k,)."""
+        if not self.bounded:
+            return np.arange(0, dtype=int)
+        return self._owners
+
+    # ------------------------------------------------------------------
+    @functools.cached_property
+    def _surface(self) -> SurfaceMesh:
+        return build_surface(self._bundle, self._level, self._order, self._exact_crossings)
+
+    @functools.cached_property
+    def _owners(self) -> np.ndarray:
+        owners = np.unique(self._surface.owner)
+        owners.flags.writeable = False
+        return owners
+
+    def _require_bounded(self, what: str) -> None:
+        if not self.bounded:
+            raise UnboundedCellError(
+                f"the safe-reachable cell is unbounded (the ellipsoid is not inside the "
+                f"interior of the pursuers' convex hull, margin {self.margin:.3g}): "
+                f"{what} is undefined"
+            )
+
+    def _element_flux(self, sel: slice | np.ndarray, method: str) -> tuple[np.ndarray, np.ndarray]:
+        """Per-element flux integrands of the owning pursuer, eigenframe.
+
+        The integrands are evaluated at the quadrature points of each element
+        and summed against the weighted area vectors ``J = w nu dS``.
+
+        Returns
+        -------
+        F : ndarray, shape (m, 3)
+            Each element's contribution to ``dV/dp_owner``.
+        A : ndarray, shape (m, 3)
+            Its area vector ``int nu dS``.
+        """
+        m = self._surface
+        x, a, n, J = m.quad.x[sel], m.quad.a[sel], m.quad.n[sel], m.quad.J[sel]
+        p = self._bundle.pursuers[m.owner[sel]][:, None, :]
+        if method == "explicit":
+            den = np.sum((p - a) * n, axis=2)  # (p - a)^T n > 0
+            F = np.sum((p - x) * (np.sum(n * J, axis=2) / den)[:, :, None], axis=1)
+        else:
+            wv = unit(x - p)
+            dS = np.linalg.norm(J, axis=2)
+            F = -np.sum(wv * (dS / np.linalg.norm(n - wv, axis=2))[:, :, None], axis=1)
+        return F, np.sum(J, axis=1)
+
+    def _flux_all(self, method: str) -> np.ndarray:
+        F, _ = self._element_flux(slice(None), method)
+        own = self._surface.owner
+        N = len(self._pursuers)
+        out = np.column_stack([np.bincount(own, F[:, k], minlength=N) for k in range(3)])
+        flux = out @ self._V.T
+        flux.flags.writeable = False
+        return flux
+
+    @functools.cached_property
+    def _flux_explicit(self) -> np.ndarray:
+        return self._flux_all("explicit")
+
+    @functools.cached_property
+    def _flux_implicit(self) -> np.ndarray:
+        return self._flux_all("implicit")
+
+    # ------------------------------------------------------------------
+    def flux(self, method: FluxMethod = "explicit") -> np.ndarray:
+        """Volume flux ``dV/dp_i`` of every pursuer.
+
+        Parameters
+        ----------
+        method : {"explicit", "implicit"}
+            Paper Prop. 1 (boundary Jacobian) or Prop. 2 (implicit boundary).
+
+        Returns
+        -------
+        ndarray, shape (N, 3)
+            A fresh array; row ``i`` is zero when pursuer ``i`` owns no boundary.
+        """
+        check_flux_method(method)
+        self._require_bounded("the flux")
+        return (self._flux_explicit if method == "explicit" else self._flux_implicit).copy()
+
+    def flux_pursuer(self, i: int, method: FluxMethod = "explicit") -> np.ndarray:
+        """``dV/dp_i`` from pursuer ``i``'s own boundary piece only, shape (3,)."""
+        check_flux_method(method)
+        self._require_bounded("the flux")
+        i = int(i)
+        if not 0 <= i < len(self._pursuers):
+            raise IndexError(f"pursuer index {i} out of range for {len(self._pursuers)} pursuers")
+        F, _ = self._element_flux(self._surface.owner == i, method)
+        return np.sum(F, axis=0) @ self._V.T
+
+    def flux_center(self, method: FluxMethod = "explicit") -> np.ndarray:
+        """``dV/dmu``, shape (3,).
+
+        ``"explicit"``: ``int (I - n (dr/dp)^T)^T nu dS = oint nu dS - sum_i
+        dV/dp_i``; ``"implicit"``: ``int n / |n - w| dS``.  Both equal
+        ``-sum_i dV/dp_i`` (Lemma 1) up to the mesh error.
+        """
+        check_flux_method(method)
+        self._require_bounded("the flux")
+        if method == "explicit":
+            F, A = self._element_flux(slice(None), method)
+            return (np.sum(A, axis=0) - np.sum(F, axis=0)) @ self._V.T
+        q = self._surface.quad
+        p = self._bundle.pursuers[self._surface.owner][:, None, :]
+        wv = unit(q.x - p)
+        dS = np.linalg.norm(q.J, axis=2)
+        G = np.sum(q.n * (dS / np.linalg.norm(q.n - wv, axis=2))[:, :, None], axis=(0, 1))
+        return G @ self._V.T
+
+    # ------------------------------------------------------------------
+    def boundary(self, n: int = 500) -> tuple[np.ndarray, np.ndarray]:
+        """``n`` points of the cell boundary and their owners.
+
+        The parameters are a golden-angle spiral on the unit sphere mapped
+        through the normal bundle (:mod:`pursuit.cell3d.bundle`), so the
+        points are spread over the whole surface but not uniformly in area.
+
+        Returns
+        -------
+        points : ndarray, shape (n, 3)
+        owner : ndarray of int, shape (n,)
+        """
+        n = int(n)
+        if n < 1:
+            raise ValueError(f"n must be >= 1, got {n}")
+        self._require_bounded("the boundary")
+        ev = self._bundle.evaluate(fibonacci_sphere(n))
+        return self._estimate.center + ev.q @ self._V.T, ev.owner
+
+    def mesh(self) -> BoundaryMesh:
+        """Triangulated boundary surface, counter-clockwise seen from outside, with owners.
+
+        Quadratic triangles are returned as the four flat triangles through
+        their nodes.
+        """
+        self._require_bounded("the boundary mesh")
+        return self._boundary_mesh
+
+    @functools.cached_property
+    def _boundary_mesh(self) -> BoundaryMesh:
+        m = self._surface
+        E = m.elems
+        if E.shape[1] == 6:  # each quadratic triangle as four flat ones through its nodes
+            E = np.concatenate([E[:, [0, 3, 5]], E[:, [1, 4, 3]], E[:, [2, 5, 4]], E[:, [3, 4, 5]]])
+            owner = np.tile(m.owner, 4)
+        else:
+            owner = m.owner
+        return BoundaryMesh(self._estimate.center + m.nodes.q @ self._V.T, E, owner)
+
+    def pieces(self, n: int = 200) -> list[BoundaryPiece]:
+        """One triangle patch of :meth:`mesh` per owner, sorted by owner (``n`` unused)."""
+        mesh = self.mesh()
+        return [mesh.piece(int(c)) for c in self.owners_present]
+
+    def __repr__(self) -> str:
+        return (
+            f"Cell3D(bounded={self.bounded}, volume={self.measure:.6g}, "
+            f"pursuers={len(self._pursuers)}, level={self._level}, order={self._order})"
+        )
