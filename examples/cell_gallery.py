@@ -42,7 +42,7 @@ def main(argv=None):
 
     P4 = np.array([[2.4, 0.6], [-0.4, 2.5], [-2.3, -0.3], [0.6, -2.6]])
     fig, axes = plt.subplots(1, 2, figsize=(10, 5))
-    policy = AreaMinimizingPolicy(v_max=1.0)
+    policy = AreaMinimizingPolicy(speed=1.0)
     for ax, est, title in (
         (axes[0], Ellipsoid.point([0.0, 0.0]), "no uncertainty"),
         (axes[1], Ellipsoid([0.0, 0.0], [[1.4, 0.6], [0.6, 0.5]]), "with uncertainty"),

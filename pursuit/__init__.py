@@ -1,12 +1,6 @@
 """Uncertainty-aware multi-agent pursuit: safe-reachable sets, area flux, policies, simulation."""
 
-from .batch import BatchResult, run_batch
-from .policy import (
-    AreaMinimizingPolicy,
-    FluxStep,
-    PointVoronoiPolicy,
-    PurePursuitPolicy,
-)
+from .batch import run_batch
 from .errors import (
     InfeasibleStepError,
     InvalidConfigurationError,
@@ -16,25 +10,47 @@ from .errors import (
     SolverAccuracyWarning,
     UnboundedCellError,
 )
+from .evaders import EVADERS, make_evader
+from .filters import FusedFilter
+from .flux_step import FluxStep
+from .policies import AreaMinimizingPolicy, PointVoronoiPolicy, PurePursuitPolicy, make_policy
+from .protocols import DecidingPolicy, Decision, Evader, Filter, FilterFactory, Policy, SensingModel
 from .reachable import SafeReachableSet
+from .results import BatchResult, EpisodeResult
 from .scenarios import Scenario, ScenarioSpec, random_scenario, random_scenarios
 from .sensing import Sensing
-from .simulation import EpisodeResult, PursuitConfig, simulate
+from .simulation import PursuitConfig, simulate
 
 __all__ = [
+    "EVADERS",
     "AreaMinimizingPolicy",
     "BatchResult",
+    "DecidingPolicy",
+    "Decision",
     "EpisodeResult",
+    "Evader",
+    "Filter",
+    "FilterFactory",
     "FluxStep",
+    "FusedFilter",
     "InfeasibleStepError",
+    "InvalidConfigurationError",
     "PointVoronoiPolicy",
+    "Policy",
     "PurePursuitPolicy",
     "PursuitConfig",
+    "PursuitError",
+    "PursuitWarning",
+    "QuadratureWarning",
     "SafeReachableSet",
     "Scenario",
     "ScenarioSpec",
     "Sensing",
+    "SensingModel",
+    "SolverAccuracyWarning",
     "UnboundedCellError",
+    "make_evader",
+    "make_policy",
     "random_scenario",
     "random_scenarios",
     "run_batch",

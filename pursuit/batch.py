@@ -1,31 +1,56 @@
 """Batches of seeded episodes: scenarios x evader strategies x pursuer policies.
 
 Every episode's randomness comes from its own generator,
-``default_rng([seed, scenario index, strategy index])`` (the same for every
-policy, so the baselines face the same noise stream), so results do not
-depend on how many workers ran the batch or in which order they finished.
-Any :class:`concurrent.futures.Executor` runs it: a process pool by default,
-a ``dask.distributed`` client's executor (``client.get_executor()``) to use a
-cluster.
+``default_rng([root, scenario index, strategy_key(strategy label)])`` (the
+same for every policy, so the baselines face the same noise stream), so
+results do not depend on how many workers ran the batch, in which order
+they finished, or which other strategies the batch holds.  Any
+:class:`concurrent.futures.Executor` runs it: a process pool by default, a
+``dask.distributed`` client's executor (``client.get_executor()``) to use a
+cluster.  Strategy and policy objects are pickled to the workers: define
+their classes in an importable module.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
-import math
-import statistics
+import hashlib
 import sys
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from types import MappingProxyType
+from typing import Any
 
 import numpy as np
+from tqdm.auto import tqdm
 
-from .evaders import EVADERS
+from ._vocabulary import RngLike, label_of, root_seed
+from .evaders import as_evader
+from .protocols import Evader, Policy
+from .results import BatchResult, EpisodeResult
 from .scenarios import Scenario
-from .simulation import EpisodeResult, PursuitConfig, simulate, with_overrides
+from .simulation import PursuitConfig, simulate
 
-__all__ = ["BatchResult", "EpisodeTask", "run_batch", "run_episode", "summarize"]
+__all__ = ["LEGACY_STRATEGY_KEYS", "EpisodeTask", "run_batch", "run_episode", "strategy_key"]
 
-_STRATEGY_INDEX = {name: k for k, name in enumerate(sorted(EVADERS))}
+#: Keys of the five original strategies, frozen: they were the strategies' positions in the
+#: sorted registry, and every published number depends on them.
+LEGACY_STRATEGY_KEYS = MappingProxyType(
+    {"area_max": 0, "largest_gap": 1, "random_walk": 2, "stationary": 3, "straight_line": 4}
+)
+
+
+def strategy_key(name: str) -> int:
+    """The seed component of a strategy, from its label alone.
+
+    The frozen :data:`LEGACY_STRATEGY_KEYS` for the original five; for any
+    other name the first 8 bytes of ``sha256(name)`` as a big-endian
+    integer, a stable key that adding or removing other strategies never
+    changes (and that equals a legacy key 0..4 with probability ~2^-62).
+    """
+    if name in LEGACY_STRATEGY_KEYS:
+        return LEGACY_STRATEGY_KEYS[name]
+    return int.from_bytes(hashlib.sha256(name.encode("utf-8")).digest()[:8], "big")
 
 
 @dataclass(frozen=True)
@@ -35,122 +60,85 @@ class EpisodeTask:
     index: int
     scenario_index: int
     scenario: Scenario
-    strategy: str
+    strategy: str | Evader
     config: PursuitConfig
     seed: int
 
-    def rng(self):
-        return np.random.default_rng(
-            [int(self.seed), int(self.scenario_index), _STRATEGY_INDEX[self.strategy]]
-        )
+    def generator(self) -> np.random.Generator:
+        """The episode's own generator (module doc)."""
+        key = strategy_key(label_of(self.strategy))
+        return np.random.default_rng([int(self.seed), int(self.scenario_index), key])
 
 
-def run_episode(task):
+def run_episode(task: EpisodeTask) -> tuple[int, EpisodeResult]:
     """Run one :class:`EpisodeTask` (a top-level function, so process pools can call it)."""
     meta = {"scenario": task.scenario_index, "seed": task.seed}
-    return task.index, simulate(task.scenario, task.strategy, task.config, rng=task.rng(), meta=meta)
+    result = simulate(task.scenario, task.strategy, task.config, rng=task.generator(), meta=meta)
+    return task.index, result
 
 
-def _progress(total, enabled, desc):
-    if not enabled:
-        return None
-    try:
-        from tqdm.auto import tqdm
-    except ImportError:  # a plain counter on stderr
-        return _PlainProgress(total, desc)
-    return tqdm(total=total, desc=desc, unit="episode", file=sys.stderr)
+def _distinct_labels(parts: Sequence[Any], what: str) -> tuple[str, ...]:
+    labels = tuple(label_of(p) for p in parts)
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"the {what} must have distinct labels (their name or class name), got {labels}")
+    return labels
 
 
-class _PlainProgress:
-    def __init__(self, total, desc):
-        self.total, self.n, self.desc = total, 0, desc
-
-    def update(self, k=1):
-        self.n += k
-        if self.n == self.total or self.n % max(1, self.total // 20) == 0:
-            print(f"{self.desc}: {self.n}/{self.total}", file=sys.stderr)
-
-    def close(self):
-        pass
-
-
-@dataclass
-class BatchResult:
-    """Episodes of a batch, in task order, with the settings that made them."""
-
-    episodes: list
-    config: PursuitConfig
-    seed: int
-    policies: tuple
-    strategies: tuple
-    extra: dict = field(default_factory=dict)
-
-    def select(self, policy=None, strategy=None):
-        """Episodes of one policy and/or strategy."""
-        return [
-            e
-            for e in self.episodes
-            if (policy is None or e.meta["policy"] == policy)
-            and (strategy is None or e.meta["strategy"] == strategy)
-        ]
-
-    def summary(self, main_policy="area_min"):
-        """The ``summary.json`` content: main policy per strategy, baselines, config."""
-        out = {
-            "strategies": {},
-            "baselines": {},
-            "config": {**self.config.to_dict(), "seed": self.seed, **self.extra},
-        }
-        for pol in self.policies:
-            group = {s: summarize(self.select(pol, s)) for s in self.strategies}
-            if pol == main_policy:
-                out["strategies"] = group
-            else:
-                out["baselines"][pol] = group
-        return out
+def _tasks(
+    scenarios: Sequence[Scenario],
+    strategies: Sequence[str | Evader],
+    policies: Sequence[str | Policy],
+    config: PursuitConfig,
+    seed: int,
+) -> list[EpisodeTask]:
+    """The episodes in task order: policy-major, then scenario, then strategy."""
+    tasks: list[EpisodeTask] = []
+    for pol in policies:
+        cfg = replace(config, policy=pol)
+        for k, sc in enumerate(scenarios):
+            for s in strategies:
+                tasks.append(EpisodeTask(len(tasks), k, sc, s, cfg, seed))
+    return tasks
 
 
-def summarize(episodes):
-    """Aggregate statistics of a list of :class:`EpisodeResult`."""
-    n = len(episodes)
-    times = [e.capture_time for e in episodes if e.captured]
-    incs = [e.max_area_increase for e in episodes]
-    incs = [x for x in incs if not math.isnan(x)]
-    return {
-        "episodes": n,
-        "captured": len(times),
-        "capture_rate": len(times) / n if n else float("nan"),
-        "median_capture_time": statistics.median(times) if times else None,
-        "timeouts": n - len(times),
-        "containment_violations": int(sum(e.containment_violations for e in episodes)),
-        "max_area_increase_between_updates": max(incs) if incs else None,
-        # share of pursuer decisions taken by the fallback (cell undefined or unbounded)
-        "fallback_fraction": float(np.mean(np.concatenate([e.fallback for e in episodes]))) if n else None,
-    }
+def _run_tasks(tasks: list[EpisodeTask], executor: cf.Executor | None, bar: Any) -> list[EpisodeResult]:
+    """Results in task order, run in-process (``executor`` None) or on ``executor``."""
+    results: list[EpisodeResult | None] = [None] * len(tasks)
+    if executor is None:
+        done: Any = (run_episode(t) for t in tasks)
+    else:
+        done = (fut.result() for fut in cf.as_completed([executor.submit(run_episode, t) for t in tasks]))
+    for i, r in done:
+        results[i] = r
+        bar.update(1)
+    return [r for r in results if r is not None]
 
 
 def run_batch(
-    scenarios,
-    strategies=("area_max", "largest_gap", "random_walk"),
-    policies=("area_min",),
-    config=None,
-    seed=0,
-    executor=None,
-    workers=1,
-    progress=True,
-):
+    scenarios: Sequence[Scenario],
+    strategies: Sequence[str | Evader] = ("area_max", "largest_gap", "random_walk"),
+    policies: Sequence[str | Policy] = ("area_min",),
+    config: PursuitConfig | None = None,
+    *,
+    rng: RngLike = 0,
+    executor: cf.Executor | None = None,
+    workers: int = 1,
+    progress: bool = True,
+) -> BatchResult:
     """Run every (scenario, strategy, policy) episode.
 
     Parameters
     ----------
     scenarios : list of Scenario
-    strategies : sequence of str
-        Evader strategy names.
-    policies : sequence of str
-        Pursuer policy names; each episode uses ``config`` with its policy.
+    strategies : sequence of str or Evader
+        Evader strategy names or evader objects, with distinct labels.
+    policies : sequence of str or Policy
+        Pursuer policy names or policy objects, with distinct labels; each
+        episode uses ``config`` with its policy.
     config : PursuitConfig, optional
-    seed : int
-        Root seed of the per-episode generators.
+    rng : int or numpy.random.Generator
+        The root seed of the per-episode generators, or a generator from
+        which one root seed is drawn (:func:`pursuit._vocabulary.root_seed`).
     executor : concurrent.futures.Executor, optional
         Runs the episodes (kept open: the caller owns it).  Default: a process
         pool of ``workers`` processes, or in-process when ``workers == 1``.
@@ -164,41 +152,17 @@ def run_batch(
     """
     config = PursuitConfig() if config is None else config
     for s in strategies:
-        if s not in EVADERS:
-            raise ValueError(f"unknown evader strategy {s!r}; choose from {sorted(EVADERS)}")
-    tasks = []
-    for pol in policies:
-        cfg = with_overrides(config, policy=pol)
-        for k, sc in enumerate(scenarios):
-            for s in strategies:
-                tasks.append(EpisodeTask(len(tasks), k, sc, s, cfg, int(seed)))
-    bar = _progress(len(tasks), progress, "episodes")
-    results = [None] * len(tasks)
-    own = None
-    if executor is None and workers > 1:
-        executor = own = cf.ProcessPoolExecutor(max_workers=workers)
+        as_evader(s, config.evader_speed)  # unknown names and non-callables fail here, not in a worker
+    strategy_labels = _distinct_labels(strategies, "strategies")
+    policy_labels = _distinct_labels(policies, "policies")
+    seed = root_seed(rng)
+    tasks = _tasks(scenarios, strategies, policies, config, seed)
+    own = cf.ProcessPoolExecutor(max_workers=workers) if executor is None and workers > 1 else None
+    bar = tqdm(total=len(tasks), desc="episodes", unit="episode", file=sys.stderr, disable=not progress)
     try:
-        if executor is None:
-            for t in tasks:
-                i, r = run_episode(t)
-                results[i] = r
-                bar and bar.update(1)
-        else:
-            futures = [executor.submit(run_episode, t) for t in tasks]
-            for fut in cf.as_completed(futures):
-                i, r = fut.result()
-                results[i] = r
-                bar and bar.update(1)
+        results = _run_tasks(tasks, executor or own, bar)
     finally:
         if own is not None:
             own.shutdown()
-        bar and bar.close()
-    return BatchResult(results, config, int(seed), tuple(policies), tuple(strategies))
-
-
-def episodes_equal(a, b):
-    """True when two episode results have identical recorded arrays and outcome."""
-    if not isinstance(a, EpisodeResult) or not isinstance(b, EpisodeResult):
-        return False
-    same = all(np.array_equal(getattr(a, k), getattr(b, k), equal_nan=True) for k in EpisodeResult._ARRAYS)
-    return same and a.captured == b.captured and a.capture_time == b.capture_time
+        bar.close()
+    return BatchResult(results, config, seed, policy_labels, strategy_labels)

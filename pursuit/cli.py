@@ -141,7 +141,7 @@ def _run(args, spec, config, out, t0):
         PAPER_STRATEGIES,
         policies,
         config,
-        seed=args.seed,
+        rng=args.seed,
         workers=args.workers,
         progress=not args.quiet,
     )

@@ -1,6 +1,6 @@
-"""Evader strategies: each maps the true state to a velocity with ``|v| <= speed``.
+"""Evader strategies: ``evader(position, pursuers, rng) -> velocity`` with ``|v| <= speed``.
 
-A strategy is an object with ``velocity(evader, pursuers, rng) -> (d,)`` and a
+Each strategy is an :class:`pursuit.protocols.Evader` with a ``speed`` and a
 ``name``; :func:`make_evader` builds one by name.  The evader has *perfect*
 information (it knows every position exactly); the pursuers never see its
 strategy.
@@ -22,36 +22,75 @@ runs through the largest gap instead: its area is infinite already.
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Mapping
+from types import MappingProxyType
+from typing import Any, cast
+
 import numpy as np
 
 from setmem import Ellipsoid
 
+from ._vocabulary import check_speed
+from .protocols import Evader
 from .reachable import SafeReachableSet
 
-__all__ = ["EVADERS", "largest_gap_direction", "make_evader"]
+__all__ = [
+    "EVADERS",
+    "AreaMaximizingEvader",
+    "LargestGapEvader",
+    "RandomWalkEvader",
+    "StationaryEvader",
+    "StraightLineEvader",
+    "as_evader",
+    "fibonacci_sphere",
+    "largest_gap_direction",
+    "make_evader",
+]
+
+#: Points of the Fibonacci sphere searched by the 3-D largest gap.
+SPHERE_POINTS = 4000
+#: The 3-D refinement perturbs the best sphere point by ``step * offsets`` for these steps ...
+REFINEMENT_STEPS = (0.02, 0.005, 0.001)
+#: ... with the same 64 fixed offsets at every step, drawn once from
+#: ``numpy.random.default_rng(REFINEMENT_SEED).standard_normal((64, 3))``: a fixed,
+#: deterministic pattern (it never touches an episode's generator).
+REFINEMENT_SEED = 0
+REFINEMENT_OFFSETS = 64
 
 
-def _unit(v):
+def _unit(v: np.ndarray) -> np.ndarray:
     n = float(np.linalg.norm(v))
     return v / n if n > 0 else np.zeros_like(v)
 
 
-def _fibonacci_sphere(n):
+@functools.lru_cache(maxsize=4)
+def fibonacci_sphere(n: int) -> np.ndarray:
+    """``n`` nearly uniform unit vectors (Fibonacci lattice), read-only (n, 3), computed once per ``n``."""
     k = np.arange(n) + 0.5
     phi = np.arccos(1.0 - 2.0 * k / n)
     theta = np.pi * (1.0 + 5.0**0.5) * k
-    return np.column_stack([np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)])
+    out = np.column_stack([np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)])
+    out.flags.writeable = False
+    return out
 
 
-_SPHERE = _fibonacci_sphere(4000)
+@functools.lru_cache(maxsize=1)
+def _refinement_offsets() -> np.ndarray:
+    """The fixed refinement pattern (see :data:`REFINEMENT_SEED`), read-only (64, 3)."""
+    out = np.random.default_rng(REFINEMENT_SEED).standard_normal((REFINEMENT_OFFSETS, 3))
+    out.flags.writeable = False
+    return out
 
 
-def largest_gap_direction(evader, pursuers):
+def largest_gap_direction(evader: np.ndarray, pursuers: np.ndarray) -> np.ndarray:
     """Unit direction of the widest angular gap between the pursuers, seen from ``evader``.
 
     2-D: the bisector of the largest gap between consecutive pursuer
-    bearings.  3-D: ``argmax_u min_i angle(u, p_i - e)`` over a 4000-point
-    Fibonacci sphere, then refined locally.
+    bearings.  3-D: ``argmax_u min_i angle(u, p_i - e)`` over a
+    :data:`SPHERE_POINTS`-point Fibonacci sphere, then refined locally
+    around the best point with a fixed pattern of perturbations (no
+    randomness: the result depends on the positions only).
     """
     D = pursuers - evader
     D = D / np.linalg.norm(D, axis=1, keepdims=True)
@@ -61,27 +100,30 @@ def largest_gap_direction(evader, pursuers):
         k = int(np.argmax(gaps))
         mid = ang[k] + 0.5 * gaps[k]
         return np.array([np.cos(mid), np.sin(mid)])
-    score = np.max(_SPHERE @ D.T, axis=1)  # cos of the angle to the nearest pursuer
-    u = _SPHERE[int(np.argmin(score))]
-    for step in (0.02, 0.005, 0.001):  # local refinement on the sphere
-        cand = u + step * np.random.default_rng(0).standard_normal((64, 3))
+    sphere = fibonacci_sphere(SPHERE_POINTS)
+    score = np.max(sphere @ D.T, axis=1)  # cos of the angle to the nearest pursuer
+    u = sphere[int(np.argmin(score))]
+    for step in REFINEMENT_STEPS:  # local refinement on the sphere
+        cand = u + step * _refinement_offsets()
         cand = np.vstack([u, cand / np.linalg.norm(cand, axis=1, keepdims=True)])
         u = cand[int(np.argmin(np.max(cand @ D.T, axis=1)))]
     return u
 
 
 class _Evader:
+    """A speed bound and a name; subclasses implement ``__call__(position, pursuers, rng)``."""
+
     name = "evader"
 
-    def __init__(self, speed=1.0):
-        if not speed >= 0:
-            raise ValueError(f"speed must be >= 0, got {speed}")
-        self.speed = float(speed)
+    def __init__(self, speed: float = 1.0) -> None:
+        self.speed = check_speed(speed, allow_zero=True)
 
-    def velocity(self, evader, pursuers, rng):  # pragma: no cover - interface
+    def __call__(
+        self, position: np.ndarray, pursuers: np.ndarray, rng: np.random.Generator
+    ) -> np.ndarray:  # pragma: no cover - interface
         raise NotImplementedError
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"{type(self).__name__}(speed={self.speed})"
 
 
@@ -90,10 +132,10 @@ class AreaMaximizingEvader(_Evader):
 
     name = "area_max"
 
-    def velocity(self, evader, pursuers, rng):
-        S = SafeReachableSet(Ellipsoid.point(evader), pursuers)
+    def __call__(self, position: np.ndarray, pursuers: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        S = SafeReachableSet(Ellipsoid.point(position), pursuers)
         if not S.bounded:
-            return self.speed * largest_gap_direction(evader, pursuers)
+            return self.speed * largest_gap_direction(position, pursuers)
         return self.speed * _unit(S.flux_center())
 
 
@@ -102,17 +144,17 @@ class LargestGapEvader(_Evader):
 
     name = "largest_gap"
 
-    def velocity(self, evader, pursuers, rng):
-        return self.speed * largest_gap_direction(evader, pursuers)
+    def __call__(self, position: np.ndarray, pursuers: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        return self.speed * largest_gap_direction(position, pursuers)
 
 
 class RandomWalkEvader(_Evader):
-    """Uniform random heading, full speed."""
+    """Uniform random heading, full speed (one draw of ``d`` normals from ``rng`` per step)."""
 
     name = "random_walk"
 
-    def velocity(self, evader, pursuers, rng):
-        g = rng.standard_normal(evader.shape[0])
+    def __call__(self, position: np.ndarray, pursuers: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        g = np.asarray(rng.standard_normal(position.shape[0]))
         return self.speed * _unit(g)
 
 
@@ -121,41 +163,61 @@ class StationaryEvader(_Evader):
 
     name = "stationary"
 
-    def velocity(self, evader, pursuers, rng):
-        return np.zeros_like(evader)
+    def __call__(self, position: np.ndarray, pursuers: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        return np.zeros_like(position)
 
 
 class StraightLineEvader(_Evader):
-    """Full speed along the heading away from the pursuers' centroid at the first step."""
+    """Full speed along the heading away from the pursuers' centroid at the first step.
+
+    The heading is kept in ``heading`` after the first call: use one
+    instance per episode (:func:`pursuit.simulate` works on a copy).
+    """
 
     name = "straight_line"
 
-    def __init__(self, speed=1.0):
+    def __init__(self, speed: float = 1.0) -> None:
         super().__init__(speed)
-        self.heading = None
+        self.heading: np.ndarray | None = None
 
-    def velocity(self, evader, pursuers, rng):
+    def __call__(self, position: np.ndarray, pursuers: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         if self.heading is None:
-            away = _unit(evader - pursuers.mean(axis=0))
-            self.heading = away if np.any(away) else _unit(rng.standard_normal(evader.shape[0]))
+            away = _unit(position - pursuers.mean(axis=0))
+            self.heading = away if np.any(away) else _unit(np.asarray(rng.standard_normal(position.shape[0])))
         return self.speed * self.heading
 
 
-EVADERS = {
-    cls.name: cls
-    for cls in (
-        AreaMaximizingEvader,
-        LargestGapEvader,
-        RandomWalkEvader,
-        StationaryEvader,
-        StraightLineEvader,
-    )
-}
+#: The built-in strategies by name (read-only); plug in others as objects.
+EVADERS: Mapping[str, type[_Evader]] = MappingProxyType(
+    {
+        cls.name: cls
+        for cls in (
+            AreaMaximizingEvader,
+            LargestGapEvader,
+            RandomWalkEvader,
+            StationaryEvader,
+            StraightLineEvader,
+        )
+    }
+)
 
 
-def make_evader(name, speed=1.0):
+def make_evader(name: str, speed: float = 1.0) -> Evader:
     """A fresh evader strategy by name (one per episode: some keep state)."""
     try:
-        return EVADERS[name](speed)
-    except KeyError:
+        cls = EVADERS[name]
+    except (KeyError, TypeError):
         raise ValueError(f"unknown evader strategy {name!r}; choose from {sorted(EVADERS)}") from None
+    return cls(speed)
+
+
+def as_evader(strategy: str | Any, speed: float = 1.0) -> Evader:
+    """An evader from a strategy name (:func:`make_evader`) or an evader object (checked, as it is)."""
+    if isinstance(strategy, str):
+        return make_evader(strategy, speed)
+    if not callable(strategy):
+        raise TypeError(
+            f"an evader must be a strategy name or a callable evader(position, pursuers, rng) -> velocity, "
+            f"got {type(strategy).__name__} {strategy!r}"
+        )
+    return cast(Evader, strategy)

@@ -30,7 +30,7 @@ from .errors import InvalidConfigurationError
 from .reachable import SafeReachableSet
 
 if TYPE_CHECKING:  # the loop's result type, for annotations only
-    from .simulation import EpisodeResult
+    from .results import EpisodeResult
 
 __all__ = [
     "STRATEGY_COLOURS",

@@ -21,14 +21,16 @@ uncertainty-aware safe-reachable set (the evader would simply escape).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from setmem import Ellipsoid
 
+from ._vocabulary import RngLike, as_rng, root_seed
 from .reachable import SafeReachableSet
 
-__all__ = ["Scenario", "ScenarioSpec", "random_scenario", "random_scenarios"]
+__all__ = ["Scenario", "ScenarioSpec", "feasible", "random_scenario", "random_scenarios"]
 
 
 @dataclass(frozen=True)
@@ -49,10 +51,11 @@ class Scenario:
     estimate: Ellipsoid
 
     @property
-    def dim(self):
-        return self.evader.shape[0]
+    def dim(self) -> int:
+        """Dimension ``d`` (2 or 3)."""
+        return int(self.evader.shape[0])
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         """JSON-ready export."""
         return {
             "evader": self.evader.tolist(),
@@ -61,7 +64,8 @@ class Scenario:
         }
 
     @classmethod
-    def from_dict(cls, data):
+    def from_dict(cls, data: dict[str, Any]) -> Scenario:
+        """The scenario of a :meth:`to_dict` export."""
         return cls(
             np.asarray(data["evader"], dtype=float),
             np.asarray(data["pursuers"], dtype=float),
@@ -92,14 +96,14 @@ class ScenarioSpec:
 
     dim: int = 2
     n_pursuers: int = 4
-    distance_range: tuple = (15.0, 30.0)
-    axis_range: tuple = (1.0, 5.0)
+    distance_range: tuple[float, float] = (15.0, 30.0)
+    axis_range: tuple[float, float] = (1.0, 5.0)
     jitter: float = 0.5
     capture_radius: float = 5.0
     margin: float = 1.0
     max_tries: int = field(default=1000, repr=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3, got {self.dim}")
         if self.n_pursuers < self.dim + 1:
@@ -115,7 +119,8 @@ class ScenarioSpec:
             raise ValueError(f"axis_range must satisfy 0 < lo <= hi, got {self.axis_range}")
 
 
-def _rotation(d, rng):
+def _rotation(d: int, rng: np.random.Generator) -> np.ndarray:
+    """A uniformly random rotation (Haar measure on SO(d))."""
     Q, R = np.linalg.qr(rng.standard_normal((d, d)))
     Q = Q * np.sign(np.diag(R))
     if np.linalg.det(Q) < 0:
@@ -123,7 +128,8 @@ def _rotation(d, rng):
     return Q
 
 
-def _directions(spec, rng):
+def _directions(spec: ScenarioSpec, rng: np.random.Generator) -> np.ndarray:
+    """Unit directions of the pursuers from the evader, shape (N, d) (module doc)."""
     N = spec.n_pursuers
     if spec.dim == 2:
         base = 2.0 * np.pi * np.arange(N) / N + rng.uniform(0, 2 * np.pi)
@@ -139,7 +145,8 @@ def _directions(spec, rng):
     return D / np.linalg.norm(D, axis=1, keepdims=True)
 
 
-def _draw(spec, rng):
+def _draw(spec: ScenarioSpec, rng: np.random.Generator) -> Scenario:
+    """One draw from ``spec``, feasible or not."""
     d = spec.dim
     e0 = np.zeros(d)
     P = _directions(spec, rng) * rng.uniform(*spec.distance_range, size=(spec.n_pursuers, 1))
@@ -152,7 +159,7 @@ def _draw(spec, rng):
     return Scenario(e0, P, estimate)
 
 
-def feasible(scenario, capture_radius=5.0, margin=0.0):
+def feasible(scenario: Scenario, capture_radius: float = 5.0, margin: float = 0.0) -> bool:
     """True when no pursuer is inside the estimate or near the evader and the cell is bounded."""
     E, P = scenario.estimate, scenario.pursuers
     if np.any(E.contains(P, tol=0.0)):
@@ -162,8 +169,14 @@ def feasible(scenario, capture_radius=5.0, margin=0.0):
     return SafeReachableSet(E, P).bounded
 
 
-def random_scenario(rng, spec=None):
-    """One feasible scenario drawn from ``spec`` (a :class:`ScenarioSpec`).
+def random_scenario(rng: RngLike, spec: ScenarioSpec | None = None) -> Scenario:
+    """One feasible scenario drawn from ``spec`` (a :class:`ScenarioSpec`, default the paper's).
+
+    Parameters
+    ----------
+    rng : int or numpy.random.Generator
+        Seed or generator of the draws (a generator is advanced).
+    spec : ScenarioSpec, optional
 
     Raises
     ------
@@ -173,14 +186,21 @@ def random_scenario(rng, spec=None):
         pursuers' distances).
     """
     spec = ScenarioSpec() if spec is None else spec
-    rng = np.random.default_rng(rng)
+    gen = as_rng(rng)
     for _ in range(spec.max_tries):
-        sc = _draw(spec, rng)
+        sc = _draw(spec, gen)
         if feasible(sc, spec.capture_radius, spec.margin):
             return sc
     raise RuntimeError(f"no feasible scenario in {spec.max_tries} draws from {spec}")
 
 
-def random_scenarios(n, seed, spec=None):
-    """``n`` feasible scenarios; scenario ``k`` depends only on ``(seed, k)``."""
-    return [random_scenario(np.random.default_rng([int(seed), k]), spec) for k in range(int(n))]
+def random_scenarios(n: int, rng: RngLike = 0, spec: ScenarioSpec | None = None) -> list[Scenario]:
+    """``n`` feasible scenarios; scenario ``k`` depends only on ``(root, k)``.
+
+    Scenario ``k`` is ``random_scenario(numpy.random.default_rng([root, k]), spec)``
+    with ``root`` the ``int`` seed ``rng``, or one root seed drawn from ``rng``
+    when it is a generator (:func:`pursuit._vocabulary.root_seed`), so a
+    longer list starts with the same scenarios.
+    """
+    root = root_seed(rng)
+    return [random_scenario(np.random.default_rng([root, k]), spec) for k in range(int(n))]

@@ -13,7 +13,8 @@ measurement itself gives ``r <= factor |p - y| / (1 - factor)`` (``factor <
 sqrt(lambda_max))``; the smaller of the two is used.  Both are guaranteed, so
 the filter never loses the truth.
 
-Two modes (:class:`Sensing`):
+Two modes (:class:`Sensing`, a :class:`pursuit.protocols.SensingModel`; any
+object with the same ``measure`` method can replace it):
 
 - ``"shared"``: one measurement shared by all pursuers (the paper);
 - ``"independent"``: one measurement per pursuer, each with noise
@@ -28,13 +29,16 @@ import numpy as np
 
 from setmem import Ellipsoid, Measurement
 
+from ._vocabulary import NOISE_DRAWS, SENSING_MODES, check_choice
+
 __all__ = ["NOISE_DRAWS", "SENSING_MODES", "Sensing"]
 
-NOISE_DRAWS = ("uniform", "boundary", "mixed")
-SENSING_MODES = ("shared", "independent")
+#: Relative and absolute allowance added to every noise bound, for the rounding of ``y = e + w``.
+BOUND_ALLOWANCE = 1e-12
 
 
-def _ball_noise(radius, d, draw, rng):
+def _ball_noise(radius: float, d: int, draw: str, rng: np.random.Generator) -> np.ndarray:
+    """A draw in (``"uniform"``) or on (``"boundary"``) the ball of ``radius``; ``"mixed"``: either."""
     g = rng.standard_normal(d)
     g /= np.linalg.norm(g)
     on_sphere = draw == "boundary" or (draw == "mixed" and rng.random() < 0.5)
@@ -57,15 +61,15 @@ class Sensing:
     mode: str = "shared"
     draw: str = "mixed"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not 0.0 <= self.factor < 1.0:
             raise ValueError(f"the noise factor must be in [0, 1), got {self.factor}")
-        if self.mode not in SENSING_MODES:
-            raise ValueError(f"mode must be one of {SENSING_MODES}, got {self.mode!r}")
-        if self.draw not in NOISE_DRAWS:
-            raise ValueError(f"draw must be one of {NOISE_DRAWS}, got {self.draw!r}")
+        check_choice(self.mode, SENSING_MODES, "mode")
+        check_choice(self.draw, NOISE_DRAWS, "draw")
 
-    def measure(self, evader, pursuers, predicted, rng):
+    def measure(
+        self, evader: np.ndarray, pursuers: np.ndarray, predicted: Ellipsoid, rng: np.random.Generator
+    ) -> list[Measurement]:
         """Draw the measurements and their guaranteed noise sets.
 
         Parameters
@@ -99,7 +103,6 @@ class Sensing:
                 from_y = float(np.linalg.norm(pursuers[i] - y))
                 from_prior = float(reach[i])
             bound = self.factor * min(from_y / (1.0 - self.factor), from_prior)
-            # tiny relative allowance for the rounding of y = e + w
-            bound = bound * (1.0 + 1e-12) + 1e-12
+            bound = bound * (1.0 + BOUND_ALLOWANCE) + BOUND_ALLOWANCE
             out.append(Measurement(y, Ellipsoid.ball(np.zeros(d), bound)))
         return out

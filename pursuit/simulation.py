@@ -2,19 +2,22 @@
 
 One step of length ``dt`` (paper Sections 4-5), from time ``t_j`` to ``t_{j+1}``:
 
-1. the pursuers choose velocities from the shared estimate ``E_j`` alone;
-2. the evader moves by its strategy (it sees everything exactly), the
-   pursuers move (``substeps`` control steps of ``dt / substeps`` each, the
-   estimate held fixed);
+1. the pursuers choose velocities from the shared estimate ``E_j`` alone
+   (the policy, :class:`pursuit.protocols.Policy`);
+2. the evader moves by its strategy (it sees everything exactly,
+   :class:`pursuit.protocols.Evader`), the pursuers move (``substeps``
+   control steps of ``dt / substeps`` each, the estimate held fixed);
 3. the filter predicts with the evader's reachable ball ``|w| <= v_e dt`` and
-   updates with the new measurement(s) (:class:`~pursuit.sensing.Sensing`),
-   giving ``E_{j+1}``;
+   updates with the new measurement(s) of the sensing model
+   (:class:`pursuit.protocols.SensingModel`, by default
+   :class:`~pursuit.sensing.Sensing`), giving ``E_{j+1}``;
 4. capture when some pursuer is within ``capture_radius`` of the true evader.
 
-Pursuers inside the current estimate do not bound the uncertainty-aware cell
-(every point is as close to the estimate as to them); they head at the
-estimate's centre, and the others act on the cell they bound.  When the cell
-is unbounded the area-minimizing policy falls back to pure pursuit.
+The area-minimizing policy acts on the uncertainty-aware cell; where that
+is undefined (a pursuer inside the estimate) or unbounded it acts through
+its fallback (by default move-to-centroid on the estimate's centre, itself
+falling back to pure pursuit).  Every record holds the measure of the cell
+bounded by the pursuers outside the estimate.
 
 Theorem 1 is checked in discrete time at every step: the relative growth of
 ``A_E`` caused by the pursuers' move alone, with the estimate held fixed
@@ -23,34 +26,38 @@ Theorem 1 is checked in discrete time at every step: the relative growth of
 
 from __future__ import annotations
 
-import json
-from dataclasses import asdict, dataclass, field, replace
-from pathlib import Path
+import copy
+from dataclasses import dataclass, field, fields, is_dataclass
+from typing import Any
 
 import numpy as np
 
-from setmem import Ellipsoid, SetMembershipFilter
+from setmem import Ellipsoid, minkowski_sum
 
-from .evaders import make_evader
-from .policy import AreaMinimizingPolicy, PointVoronoiPolicy, PurePursuitPolicy
+from ._vocabulary import FALLBACKS, FILTERS, POLICIES, RngLike, as_rng, check_choice, label_of
+from .errors import InvalidConfigurationError
+from .evaders import as_evader
+from .filters import filter_factory, make_filter
+from .policies import CONTAINS_TOL, decide, make_policy, outside_cell
+from .protocols import Evader, FilterFactory, Policy, SensingModel
 from .reachable import SafeReachableSet
+from .results import EpisodeResult
 from .sensing import Sensing
 
-__all__ = ["FILTERS", "POLICIES", "EpisodeResult", "PursuitConfig", "make_policy", "simulate"]
+__all__ = ["FILTERS", "POLICIES", "EpisodeResult", "PursuitConfig", "simulate"]
 
-POLICIES = ("area_min", "point_voronoi", "pure_pursuit")
-FILTERS = ("volume", "trace", "sdp", "fused")
+#: Evader speeds up to ``evader_speed * (1 + SPEED_RTOL)`` are within the configuration's bound.
+SPEED_RTOL = 1e-12
 
 
-def make_policy(name, v_max=1.0):
-    """A pursuer policy by name: the paper's ``area_min`` or a baseline."""
-    if name == "area_min":
-        return AreaMinimizingPolicy(v_max, on_unbounded="pure_pursuit")
-    if name == "point_voronoi":
-        return PointVoronoiPolicy(v_max, on_unbounded="pure_pursuit")
-    if name == "pure_pursuit":
-        return PurePursuitPolicy(v_max)
-    raise ValueError(f"unknown policy {name!r}; choose from {POLICIES}")
+def _check_part(value: Any, names: tuple[str, ...], what: str, interface: str) -> None:
+    """A name among ``names`` or a callable, else a clear error."""
+    if isinstance(value, str):
+        check_choice(value, names, what)
+    elif not callable(value):
+        raise TypeError(
+            f"{what} must be a name in {names} or {interface}, got {type(value).__name__} {value!r}"
+        )
 
 
 @dataclass(frozen=True)
@@ -60,17 +67,24 @@ class PursuitConfig:
     Attributes
     ----------
     dt, pursuer_speed, evader_speed, capture_radius : float
+        ``pursuer_speed`` is the speed of the policies made by name;
+        ``evader_speed`` that of evaders made by name and the radius per
+        unit time of the filter's prediction ball.
     max_steps : int
         Step limit; an episode that reaches it is a timeout.
-    filter : {"volume", "trace", "sdp", "fused"}
-        Set-membership filter method; ``"fused"`` is one SDP per step for
-        predict and update together.
-    sensing : Sensing
-    policy : str
-        Pursuer policy name (see :data:`POLICIES`).
-    fallback : {"point_voronoi", "pure_pursuit"}
-        What the area-minimizing pursuers do when their cell is undefined
-        (a pursuer inside the estimate) or unbounded.
+    filter : str or callable
+        A name in :data:`FILTERS` (see :mod:`pursuit.filters`) or a factory
+        ``prior -> filter`` (:data:`pursuit.protocols.FilterFactory`).
+    sensing : SensingModel
+        Measurement model (:class:`pursuit.sensing.Sensing` or any object
+        with its ``measure`` method).
+    policy : str or Policy
+        A name in :data:`POLICIES` or a policy object (used as it is, with
+        its own speed and fallback).
+    fallback : str or Policy
+        What a named ``area_min`` policy does when its cell is undefined (a
+        pursuer inside the estimate) or unbounded: ``"point_voronoi"``,
+        ``"pure_pursuit"`` or a policy object.
     substeps : int
         Control steps per measurement interval: the pursuers (and the
         evader) re-plan every ``dt / substeps`` while the estimate is held
@@ -84,332 +98,239 @@ class PursuitConfig:
     evader_speed: float = 1.0
     capture_radius: float = 5.0
     max_steps: int = 300
-    filter: str = "volume"
-    sensing: Sensing = field(default_factory=Sensing)
-    policy: str = "area_min"
+    filter: str | FilterFactory = "volume"
+    sensing: SensingModel = field(default_factory=Sensing)
+    policy: str | Policy = "area_min"
     substeps: int = 1
-    fallback: str = "point_voronoi"
+    fallback: str | Policy = "point_voronoi"
 
-    def __post_init__(self):
-        if not (isinstance(self.substeps, int) and self.substeps >= 1):
-            raise ValueError(f"substeps must be an integer >= 1, got {self.substeps!r}")
-        if not (isinstance(self.max_steps, int) and self.max_steps >= 1):
-            raise ValueError(f"max_steps must be an integer >= 1, got {self.max_steps!r}")
-        if self.filter not in FILTERS:
-            raise ValueError(f"filter must be one of {FILTERS}, got {self.filter!r}")
-        if self.policy not in POLICIES:
-            raise ValueError(f"policy must be one of {POLICIES}, got {self.policy!r}")
-        if self.fallback not in POLICIES[1:]:
-            raise ValueError(f"fallback must be one of {POLICIES[1:]}, got {self.fallback!r}")
+    def __post_init__(self) -> None:
+        for name in ("substeps", "max_steps"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        filter_factory(self.filter)  # a name or a callable factory
+        _check_part(
+            self.policy, POLICIES, "policy", "a policy(estimate, pursuers) -> velocities (a callable)"
+        )
+        _check_part(self.fallback, FALLBACKS, "fallback", "a policy (a callable)")
+        if not callable(getattr(self.sensing, "measure", None)):
+            raise TypeError(
+                "sensing must have a method measure(evader, pursuers, predicted, rng) -> measurements, "
+                f"got {type(self.sensing).__name__}"
+            )
         for name in ("dt", "pursuer_speed", "capture_radius"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         if not self.evader_speed >= 0:
             raise ValueError(f"evader_speed must be >= 0, got {self.evader_speed}")
 
-    def to_dict(self):
-        return asdict(self)
+    def make_policy(self) -> Policy:
+        """The pursuers' policy: made by name (with the fallback), or the policy object."""
+        if isinstance(self.policy, str):
+            return make_policy(self.policy, self.pursuer_speed, fallback=self.fallback)
+        return self.policy
 
-
-def _cell(estimate, P, inside):
-    """The safe-reachable set bounded by the pursuers outside the estimate, or None."""
-    Q = P[~inside]
-    if Q.shape[0] == 0:
-        return None
-    return SafeReachableSet(estimate, Q)
-
-
-def pursuer_velocities(policy, estimate, P, fallback=None):
-    """Velocities of all pursuers (module doc).
-
-    The area-minimizing policy needs a bounded uncertainty-aware cell with
-    every pursuer outside the estimate.  Otherwise (a pursuer inside the
-    estimate, or the estimate not surrounded) ``fallback`` acts for all
-    pursuers: by default move-to-centroid on the estimate's centre, itself
-    falling back to pure pursuit when that cell is unbounded too.  The
-    baseline policies act on all pursuers directly.
-
-    Returns
-    -------
-    U : ndarray, shape (N, d)
-    S : SafeReachableSet or None
-        The cell of the pursuers outside the estimate (None if there are none).
-    inside : ndarray of bool, shape (N,)
-    used_fallback : bool
-    """
-    inside = estimate.contains(P, tol=1e-9)
-    S = _cell(estimate, P, inside)
-    if not isinstance(policy, AreaMinimizingPolicy):
-        return policy(estimate, P), S, inside, False
-    if S is not None and S.bounded and not np.any(inside):
-        return policy.velocities(S), S, inside, False
-    fallback = make_policy("point_voronoi", policy.v_max) if fallback is None else fallback
-    return fallback(estimate, P), S, inside, True
-
-
-@dataclass
-class EpisodeResult:
-    """Recorded arrays of one episode (``T`` steps, ``N`` pursuers, dimension ``d``).
-
-    Attributes
-    ----------
-    t : (T+1,) times
-    evader : (T+1, d) true evader positions
-    pursuers : (T+1, N, d)
-    center, shape : (T+1, d), (T+1, d, d) the estimate ``E(mu, Sigma)``
-    area : (T+1,) uncertainty-aware cell area ``A_E`` (inf if unbounded)
-    min_distance : (T+1,) smallest true pursuer-evader distance
-    max_eig : (T+1,) largest eigenvalue of ``Sigma``
-    inside : (T+1,) bool, truth inside the estimate
-    area_increase : (T,) relative growth of ``A_E`` from the pursuers' move
-        alone, estimate held fixed (nan where undefined)
-    fallback : (T+1,) bool, the area-minimizing pursuers used their fallback
-        (cell undefined or unbounded) for the move from this record
-    captured : bool
-    capture_time : float or None
-    meta : dict (strategy, policy, config, seed, scenario index)
-    """
-
-    t: np.ndarray
-    evader: np.ndarray
-    pursuers: np.ndarray
-    center: np.ndarray
-    shape: np.ndarray
-    area: np.ndarray
-    min_distance: np.ndarray
-    max_eig: np.ndarray
-    inside: np.ndarray
-    area_increase: np.ndarray
-    captured: bool
-    capture_time: float | None
-    meta: dict = field(default_factory=dict)
-    fallback: np.ndarray = None
-
-    _ARRAYS = (
-        "t", "evader", "pursuers", "center", "shape", "area", "min_distance", "max_eig", "inside", "area_increase",
-        "fallback",
-    )  # fmt: skip
-
-    def __post_init__(self):
-        if self.fallback is None:
-            self.fallback = np.zeros(len(self.t), dtype=bool)
-
-    @property
-    def steps(self):
-        return len(self.t) - 1
-
-    @property
-    def containment_violations(self):
-        """Number of recorded times at which the truth was outside the estimate."""
-        return int(np.sum(~self.inside))
-
-    @property
-    def max_area_increase(self):
-        """Largest relative ``A_E`` growth from one pursuer move (Theorem 1 check)."""
-        a = self.area_increase[~np.isnan(self.area_increase)]  # inf (a move that unbounds the cell) counts
-        return float(a.max()) if a.size else float("nan")
-
-    def estimate(self, j):
-        """The estimate at record ``j`` as a :class:`setmem.Ellipsoid`."""
-        return Ellipsoid(self.center[j], self.shape[j])
-
-    def summary(self):
-        """Scalars of the episode (JSON-ready)."""
-        return {
-            "captured": bool(self.captured),
-            "capture_time": self.capture_time,
-            "steps": self.steps,
-            "containment_violations": self.containment_violations,
-            "max_area_increase": self.max_area_increase,
-            "fallback_fraction": float(np.mean(self.fallback)),
-            **{k: v for k, v in self.meta.items() if k != "config"},
-        }
-
-    # -- export ------------------------------------------------------------------
-    def to_dict(self):
-        out = {k: getattr(self, k).tolist() for k in self._ARRAYS}
-        out.update(captured=bool(self.captured), capture_time=self.capture_time, meta=self.meta)
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready settings; parts given as objects appear by their labels."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "sensing" and is_dataclass(value) and not isinstance(value, type):
+                out[f.name] = {g.name: getattr(value, g.name) for g in fields(value)}
+            elif f.name in ("filter", "sensing", "policy", "fallback"):
+                out[f.name] = label_of(value)
+            else:
+                out[f.name] = value
         return out
 
-    def to_json(self, path):
-        Path(path).write_text(json.dumps(self.to_dict(), default=_json_default))
 
-    def to_npz(self, path):
-        np.savez_compressed(
-            path,
-            **{k: getattr(self, k) for k in self._ARRAYS},
-            captured=self.captured,
-            capture_time=np.nan if self.capture_time is None else self.capture_time,
-            meta=json.dumps(self.meta, default=_json_default),
+@dataclass(frozen=True)
+class _Plan:
+    """The pursuers' decision at one control step, and what the loop records of it."""
+
+    velocities: np.ndarray
+    cell: SafeReachableSet | None  # the cell of the pursuers outside the estimate
+    inside: np.ndarray  # (N,) bool, pursuers inside the estimate
+    fallback: bool
+
+
+_RECORDED = ("evader", "pursuers", "center", "shape", "area", "min_distance", "max_eig", "inside", "fallback")
+
+
+class _Episode:
+    """The state of one running episode: its parts (private copies), positions and records."""
+
+    def __init__(self, scenario: Any, evader: str | Evader, cfg: PursuitConfig) -> None:
+        self.cfg = cfg
+        self.policy = copy.deepcopy(cfg.make_policy())
+        self.evader = copy.deepcopy(as_evader(evader, cfg.evader_speed))
+        speed = getattr(self.evader, "speed", None)
+        if isinstance(speed, (int, float)) and speed > cfg.evader_speed * (1 + SPEED_RTOL):
+            raise ValueError(
+                f"the evader's speed {speed} exceeds the configuration's evader_speed {cfg.evader_speed}: "
+                "the filter's prediction would not contain its motion"
+            )
+        self.sensing = copy.deepcopy(cfg.sensing)
+        self.filter = make_filter(cfg.filter, scenario.estimate)
+        self.reach = Ellipsoid.ball(np.zeros(scenario.dim), cfg.evader_speed * cfg.dt)
+        self.e = np.array(scenario.evader, dtype=float)
+        self.P = np.array(scenario.pursuers, dtype=float)
+        self.records: dict[str, list[Any]] = {k: [] for k in _RECORDED}
+        self.increases: list[float] = []
+
+    def plan(self) -> _Plan:
+        """The policy's decision on the current estimate and pursuers."""
+        estimate = self.filter.estimate
+        d = decide(self.policy, estimate, self.P)
+        if d.cell is None:
+            cell, inside = outside_cell(estimate, self.P)
+        else:
+            cell, inside = d.cell, np.asarray(estimate.contains(self.P, tol=CONTAINS_TOL), dtype=bool)
+        return _Plan(np.asarray(d.velocities, dtype=float), cell, inside, bool(d.fallback))
+
+    def record(self, plan: _Plan | None) -> None:
+        """Append the current state; ``plan`` None at capture (no cell: area nan)."""
+        E, rec = self.filter.estimate, self.records
+        if plan is None:
+            area = float("nan")
+        else:
+            area = plan.cell.measure if plan.cell is not None else float("inf")
+        rec["fallback"].append(plan is not None and plan.fallback)
+        rec["evader"].append(self.e.copy())
+        rec["pursuers"].append(self.P.copy())
+        rec["center"].append(np.array(E.center))
+        rec["shape"].append(np.array(E.shape))
+        rec["area"].append(area)
+        rec["min_distance"].append(self.distance())
+        rec["max_eig"].append(float(E.eig[0][-1]))
+        rec["inside"].append(bool(E.contains(self.e, tol=CONTAINS_TOL)))
+
+    def distance(self) -> float:
+        """Smallest true pursuer-evader distance."""
+        return float(np.min(np.linalg.norm(self.P - self.e, axis=1)))
+
+    def evader_velocity(self, rng: np.random.Generator) -> np.ndarray:
+        """The evader's velocity, checked: shape (d,), finite."""
+        v = np.asarray(self.evader(self.e, self.P, rng), dtype=float)
+        if v.shape != self.e.shape or not np.all(np.isfinite(v)):
+            raise ValueError(
+                f"evader {label_of(self.evader)} returned {v!r}; "
+                f"expected a finite velocity of shape {self.e.shape}"
+            )
+        return v
+
+    def interval(self, step: int, plan: _Plan, rng: np.random.Generator) -> float | None:
+        """Move through measurement interval ``step`` (control substeps); the capture time or None."""
+        cfg = self.cfg
+        h = cfg.dt / cfg.substeps
+        growth, hit = [], None
+        for sub in range(1, cfg.substeps + 1):  # control between two measurements
+            if sub > 1:
+                plan = self.plan()
+            v = self.evader_velocity(rng)
+            P_next = self.P + h * plan.velocities
+            growth.append(_area_increase(self.filter.estimate, plan, P_next))
+            self.e = self.e + h * v
+            self.P = P_next
+            if self.distance() <= cfg.capture_radius:
+                hit = (step - 1) * cfg.dt + sub * h
+                break
+        self.increases.append(float(np.nanmax(growth)) if np.any(~np.isnan(growth)) else float("nan"))
+        return hit
+
+    def filter_step(self, rng: np.random.Generator) -> None:
+        """Measure (noise bounds from a cheap outer bound of the prediction), predict, update."""
+        predicted = minkowski_sum(self.filter.estimate, self.reach, method="trace")
+        measurements = self.sensing.measure(self.e, self.P, predicted, rng)
+        self.filter.predict(self.reach)
+        self.filter.update(measurements)
+
+    def result(self, capture_time: float | None, meta: dict[str, Any] | None) -> EpisodeResult:
+        """The recorded episode, labelled."""
+        cfg = self.cfg
+        labels: dict[str, Any] = {
+            "strategy": label_of(self.evader),
+            "policy": label_of(cfg.policy),
+            "filter": label_of(cfg.filter),
+        }
+        labels.update(meta or {})
+        arrays = {k: np.array(v) for k, v in self.records.items()}
+        t = np.arange(len(arrays["area"])) * cfg.dt
+        if capture_time is not None:
+            t[-1] = capture_time  # the last record holds the state at capture (mid-interval with substeps)
+        return EpisodeResult(
+            t=t,
+            area_increase=np.array(self.increases, dtype=float),
+            captured=capture_time is not None,
+            capture_time=capture_time,
+            meta=labels,
+            **arrays,
         )
 
-    @classmethod
-    def from_npz(cls, path):
-        with np.load(path, allow_pickle=False) as z:
-            ct = float(z["capture_time"])
-            return cls(
-                **{k: z[k] for k in cls._ARRAYS if k in z.files},
-                captured=bool(z["captured"]),
-                capture_time=None if np.isnan(ct) else ct,
-                meta=json.loads(str(z["meta"])),
-            )
 
-    @classmethod
-    def from_dict(cls, data):
-        arrays = {
-            k: np.asarray(data[k], dtype=bool if k in ("inside", "fallback") else float)
-            for k in cls._ARRAYS
-            if k in data
-        }
-        return cls(**arrays, captured=data["captured"], capture_time=data["capture_time"], meta=data["meta"])
-
-    def plot(self, ax=None, snapshot=None, show_cell=True):
-        """Trajectories and the estimate at ``snapshot`` (default: the last record)."""
-        from .figures import plot_episode
-
-        return plot_episode(self, ax=ax, snapshot=snapshot, show_cell=show_cell)
-
-
-def _json_default(o):
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if hasattr(o, "__dataclass_fields__"):
-        return asdict(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
-def simulate(scenario, strategy, config=None, rng=None, meta=None):
+def simulate(
+    scenario: Any,
+    evader: str | Evader,
+    config: PursuitConfig | None = None,
+    *,
+    rng: RngLike = 0,
+    meta: dict[str, Any] | None = None,
+) -> EpisodeResult:
     """Run one episode.
 
     Parameters
     ----------
     scenario : pursuit.scenarios.Scenario
-    strategy : str or evader object
+    evader : str or Evader
         Evader strategy name (see :data:`pursuit.evaders.EVADERS`) or an
-        object with ``velocity(evader, pursuers, rng)``.
+        evader object, ``evader(position, pursuers, rng) -> velocity``.
     config : PursuitConfig, optional
-    rng : numpy.random.Generator or seed
-        Drives the evader's randomness and the measurement noise.
+    rng : int or numpy.random.Generator
+        Drives the evader's randomness and the measurement noise (default
+        seed 0).
     meta : dict, optional
         Extra labels stored in the result.
 
     Returns
     -------
     EpisodeResult
+
+    Notes
+    -----
+    The policy, evader and sensing objects are deep-copied for the episode,
+    so state they keep does not leak from one episode into the next.
     """
     cfg = PursuitConfig() if config is None else config
-    rng = np.random.default_rng(rng)
-    evader = make_evader(strategy, cfg.evader_speed) if isinstance(strategy, str) else strategy
-    policy = make_policy(cfg.policy, cfg.pursuer_speed)
-    fallback = make_policy(cfg.fallback, cfg.pursuer_speed)
-    fused = cfg.filter == "fused"
-    filt = SetMembershipFilter(scenario.estimate, method="sdp" if fused else cfg.filter)
-    reach = Ellipsoid.ball(np.zeros(scenario.dim), cfg.evader_speed * cfg.dt)
-
-    e = np.array(scenario.evader, dtype=float)
-    P = np.array(scenario.pursuers, dtype=float)
-    rec = {
-        k: []
-        for k in (
-            "evader",
-            "pursuers",
-            "center",
-            "shape",
-            "area",
-            "min_distance",
-            "max_eig",
-            "inside",
-            "fallback",
-        )
-    }
-    increases = []
-
-    def record(area, used_fallback):
-        E = filt.estimate
-        rec["fallback"].append(bool(used_fallback))
-        rec["evader"].append(e.copy())
-        rec["pursuers"].append(P.copy())
-        rec["center"].append(np.array(E.center))
-        rec["shape"].append(np.array(E.shape))
-        rec["area"].append(area)
-        rec["min_distance"].append(float(np.min(np.linalg.norm(P - e, axis=1))))
-        rec["max_eig"].append(float(E.eig[0][-1]))
-        rec["inside"].append(bool(E.contains(e, tol=1e-9)))
-
-    captured, capture_time = False, None
-    h = cfg.dt / cfg.substeps
-    U, S, inside, fb = pursuer_velocities(policy, filt.estimate, P, fallback)
-    record(S.area if S is not None else np.inf, fb)
-    if np.min(np.linalg.norm(P - e, axis=1)) <= cfg.capture_radius:
-        captured, capture_time = True, 0.0  # the scenario starts captured
-    for step in range(1, 0 if captured else cfg.max_steps + 1):
-        growth = []
-        for sub in range(1, cfg.substeps + 1):  # control between two measurements
-            if sub > 1:
-                U, S, inside, fb = pursuer_velocities(policy, filt.estimate, P, fallback)
-            v = evader.velocity(e, P, rng)
-            P_next = P + h * U
-            growth.append(_area_increase(filt.estimate, S, inside, P_next))
-            e = e + h * v
-            P = P_next
-            if np.min(np.linalg.norm(P - e, axis=1)) <= cfg.capture_radius:
-                captured, capture_time = True, (step - 1) * cfg.dt + sub * h
-                break
-        increases.append(float(np.nanmax(growth)) if np.any(~np.isnan(growth)) else float("nan"))
-        predicted = _predicted_for_bounds(filt.estimate, reach)
-        measurements = cfg.sensing.measure(e, P, predicted, rng)
-        if fused:
-            filt.predict_update(reach, measurements)
-        else:
-            filt.predict(reach)
-            filt.update(measurements)
-        if captured:
-            record(np.nan, False)
+    gen = as_rng(rng)
+    ep = _Episode(scenario, evader, cfg)
+    plan = ep.plan()
+    ep.record(plan)
+    capture_time = 0.0 if ep.distance() <= cfg.capture_radius else None  # the scenario starts captured
+    step = 1
+    while capture_time is None and step <= cfg.max_steps:
+        capture_time = ep.interval(step, plan, gen)
+        ep.filter_step(gen)
+        if capture_time is not None:
+            ep.record(None)
             break
-        U, S, inside, fb = pursuer_velocities(policy, filt.estimate, P, fallback)
-        record(S.area if S is not None else np.inf, fb)
-
-    labels = {"strategy": getattr(evader, "name", str(strategy)), "policy": cfg.policy, "filter": cfg.filter}
-    labels.update(meta or {})
-    arrays = {k: np.array(v) for k, v in rec.items()}
-    n = len(arrays["area"])
-    t = np.arange(n) * cfg.dt
-    if captured:
-        t[-1] = capture_time  # the last record holds the state at capture (mid-interval with substeps)
-    return EpisodeResult(
-        t=t,
-        area_increase=np.array(increases, dtype=float),
-        captured=captured,
-        capture_time=capture_time,
-        meta=labels,
-        **arrays,
-    )
+        plan = ep.plan()
+        ep.record(plan)
+        step += 1
+    return ep.result(capture_time, meta)
 
 
-def _predicted_for_bounds(estimate, reach):
-    """A cheap outer bound of the prediction, for the sensing model's noise bound only."""
-    from setmem import minkowski_sum
-
-    return minkowski_sum(estimate, reach, method="trace")
-
-
-def _area_increase(estimate, S, inside, P_next):
-    """Relative change of ``A_E`` when only the pursuers move (nan if undefined)."""
-    if S is None or np.any(inside) or not S.bounded:
+def _area_increase(estimate: Ellipsoid, plan: _Plan, P_next: np.ndarray) -> float:
+    """Relative change of ``A_E`` when only the pursuers move (nan if undefined, inf if unbounded)."""
+    S = plan.cell
+    if S is None or np.any(plan.inside) or not S.bounded:
         return float("nan")
-    if np.any(estimate.contains(P_next, tol=1e-9)):
+    if np.any(estimate.contains(P_next, tol=CONTAINS_TOL)):
         return float("nan")
     try:
         after = SafeReachableSet(estimate, P_next)
-    except ValueError:  # e.g. two pursuers met
+    except InvalidConfigurationError:  # e.g. two pursuers met
         return float("nan")
     if not after.bounded:
         return float("inf")
-    return float((after.area - S.area) / S.area)
-
-
-def with_overrides(config, **kw):
-    """``config`` with some fields replaced (``dataclasses.replace``)."""
-    return replace(config, **kw)
+    return float((after.measure - S.measure) / S.measure)

@@ -1,43 +1,80 @@
-"""Tests of batch runs (pursuit.batch): executor independence and the summary statistics.
+"""Tests of batch runs (pursuit.batch): executor independence, seeds and the summary statistics.
 
 The same small batch (3 scenarios x 2 strategies, 40 steps) runs in-process,
 in a process pool and on a dask.distributed LocalCluster; every recorded array
-must be identical.  The summary is recomputed here from the episodes' raw
-arrays.
+must be identical, also with user-defined parts (tests/_custom_parts.py).
+The summary is recomputed here from the episodes' raw arrays; one published
+number (paper summary, seed 0) is pinned.
 """
 
 import concurrent.futures as cf
 
 import numpy as np
 import pytest
+from _custom_parts import CentroidPolicy, DriftEvader, TraceFilter
 
-from pursuit.batch import run_batch
+from pursuit.batch import LEGACY_STRATEGY_KEYS, run_batch, strategy_key
+from pursuit.evaders import EVADERS
 from pursuit.scenarios import random_scenarios
 from pursuit.simulation import EpisodeResult, PursuitConfig
 
-SCENARIOS = random_scenarios(3, seed=13)
+SCENARIOS = random_scenarios(3, rng=13)
 STRATEGIES = ("area_max", "random_walk")
 CONFIG = PursuitConfig(max_steps=40)
 SEED = 5
 
 
 def run(**kw):
-    return run_batch(SCENARIOS, STRATEGIES, ("area_min",), CONFIG, seed=SEED, progress=False, **kw)
+    return run_batch(SCENARIOS, STRATEGIES, ("area_min",), CONFIG, rng=SEED, progress=False, **kw)
 
 
-def assert_same_batches(a, b):
-    assert len(a.episodes) == len(b.episodes) == len(SCENARIOS) * len(STRATEGIES)
+def assert_same_episode(x, y):
+    assert isinstance(y, EpisodeResult)
+    for k in EpisodeResult.ARRAYS:
+        assert np.array_equal(getattr(x, k), getattr(y, k), equal_nan=True), k
+    assert x.captured == y.captured and x.capture_time == y.capture_time
+    assert x.meta == y.meta
+
+
+def assert_same_batches(a, b, n=None):
+    n = len(SCENARIOS) * len(STRATEGIES) if n is None else n
+    assert len(a.episodes) == len(b.episodes) == n
     for x, y in zip(a.episodes, b.episodes):
-        assert isinstance(y, EpisodeResult)
-        for k in EpisodeResult._ARRAYS:
-            assert np.array_equal(getattr(x, k), getattr(y, k), equal_nan=True), k
-        assert x.captured == y.captured and x.capture_time == y.capture_time
-        assert x.meta == y.meta
+        assert_same_episode(x, y)
+
+
+#: user-defined evader, policy and filter factory, run as objects
+CUSTOM_STRATEGIES = (DriftEvader(0.8), "random_walk")
+CUSTOM_POLICIES = (CentroidPolicy(1.0), "area_min")
+CUSTOM_CONFIG = PursuitConfig(max_steps=15, filter=TraceFilter)
+
+
+def run_custom(**kw):
+    return run_batch(
+        SCENARIOS[:2], CUSTOM_STRATEGIES, CUSTOM_POLICIES, CUSTOM_CONFIG, rng=SEED, progress=False, **kw
+    )
 
 
 @pytest.fixture(scope="module")
 def serial():
     return run(workers=1)
+
+
+@pytest.fixture(scope="module")
+def custom_serial():
+    return run_custom()
+
+
+@pytest.fixture(scope="module")
+def dask_executor():
+    distributed = pytest.importorskip("distributed")
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        yield client.get_executor()
 
 
 def test_task_order_and_labels(serial):
@@ -60,27 +97,109 @@ def test_internal_pool_gives_identical_results(serial):
 
 def test_results_do_not_depend_on_batch_composition(serial):
     # an episode's noise stream depends on (seed, scenario, strategy) only
-    alone = run_batch(SCENARIOS[:2], ("random_walk",), ("area_min",), CONFIG, seed=SEED, progress=False)
+    alone = run_batch(SCENARIOS[:2], ("random_walk",), ("area_min",), CONFIG, rng=SEED, progress=False)
     ref = [e for e in serial.episodes if e.meta["strategy"] == "random_walk"][:2]
     for x, y in zip(ref, alone.episodes):
-        for k in EpisodeResult._ARRAYS:
+        for k in EpisodeResult.ARRAYS:
             assert np.array_equal(getattr(x, k), getattr(y, k), equal_nan=True), k
     other_seed = run_batch(
-        SCENARIOS[:1], ("random_walk",), ("area_min",), CONFIG, seed=SEED + 1, progress=False
+        SCENARIOS[:1], ("random_walk",), ("area_min",), CONFIG, rng=SEED + 1, progress=False
     )
     assert not np.array_equal(other_seed.episodes[0].evader[:5], ref[0].evader[:5])
 
 
-def test_dask_cluster_gives_identical_results(serial):
-    distributed = pytest.importorskip("distributed")
-    with (
-        distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
-        ) as cluster,
-        distributed.Client(cluster) as client,
-    ):
-        dasked = run(executor=client.get_executor())
-    assert_same_batches(serial, dasked)
+def test_dask_cluster_gives_identical_results(serial, dask_executor):
+    assert_same_batches(serial, run(executor=dask_executor))
+
+
+def test_custom_parts_are_used_and_labelled(custom_serial):
+    labels = [(e.meta["policy"], e.meta["strategy"], e.meta["filter"]) for e in custom_serial.episodes]
+    pols, strats = ("CentroidPolicy", "area_min"), ("drift", "random_walk")
+    assert labels == [(p, s, "TraceFilter") for p in pols for _ in range(2) for s in strats]
+    assert custom_serial.policies == ("CentroidPolicy", "area_min")
+    assert custom_serial.strategies == ("drift", "random_walk")
+    s = custom_serial.summary()
+    assert set(s["baselines"]) == {"CentroidPolicy"} and s["config"]["filter"] == "TraceFilter"
+    # the custom evader ran at its own speed, the custom policy below the pursuers' speed
+    drift = custom_serial.select("area_min", "drift")[0]
+    steps = np.linalg.norm(np.diff(drift.evader, axis=0), axis=1)
+    np.testing.assert_allclose(steps[: drift.steps - 1], 0.8, rtol=1e-12)
+    assert drift.containment_violations == 0  # the user's filter keeps the truth
+
+
+def test_custom_parts_on_a_process_pool(custom_serial):
+    with cf.ProcessPoolExecutor(2) as pool:
+        pooled = run_custom(executor=pool)
+    assert_same_batches(custom_serial, pooled, n=8)
+
+
+def test_custom_parts_on_a_dask_cluster(custom_serial, dask_executor):
+    assert_same_batches(custom_serial, run_custom(executor=dask_executor), n=8)
+
+
+def test_root_seed_from_a_generator(serial):
+    root = int(np.random.default_rng(77).integers(0, 2**63))
+    a = run_batch(
+        SCENARIOS[:1], ("random_walk",), ("area_min",), CONFIG, rng=np.random.default_rng(77), progress=False
+    )
+    b = run_batch(SCENARIOS[:1], ("random_walk",), ("area_min",), CONFIG, rng=root, progress=False)
+    assert a.seed == b.seed == root
+    assert_same_batches(a, b, n=1)
+
+
+# ---------------------------------------------------------------------------
+# seeds: derived from the strategy's name, never from its position in a registry
+
+
+def test_strategy_keys_are_frozen_for_the_original_strategies():
+    assert dict(LEGACY_STRATEGY_KEYS) == {
+        "area_max": 0, "largest_gap": 1, "random_walk": 2, "stationary": 3, "straight_line": 4,
+    }  # fmt: skip
+    assert set(LEGACY_STRATEGY_KEYS) == set(EVADERS)
+    for name, key in LEGACY_STRATEGY_KEYS.items():
+        assert strategy_key(name) == key
+    # any other name: the first 8 bytes of its sha256, far from the small legacy keys
+    import hashlib
+
+    key = strategy_key("drift")
+    assert key == int.from_bytes(hashlib.sha256(b"drift").digest()[:8], "big")
+    assert key > 4 and strategy_key("drift") == key and strategy_key("drift2") != key
+
+
+def test_a_new_strategy_changes_no_existing_episode(serial):
+    """A new strategy named to sort first (it would have shifted every positional index) changes nothing."""
+
+    class Aardvark(DriftEvader):
+        name = "aardvark"
+
+    mixed = run_batch(
+        SCENARIOS, (Aardvark(0.8), *STRATEGIES), ("area_min",), CONFIG, rng=SEED, progress=False
+    )
+    old = [e for e in mixed.episodes if e.meta["strategy"] != "aardvark"]
+    assert len(old) == len(serial.episodes)
+    for x, y in zip(serial.episodes, old):
+        assert_same_episode(x, y)
+
+
+def test_published_capture_time_is_pinned():
+    """Scenario 0 of the paper's run (default config, seed 0): area_max is captured at t = 24.
+
+    The value of the published run (/work/baseline, the original code): adding strategies, refactoring
+    the loop or the seeds must not move it.
+    """
+    sc = random_scenarios(1, rng=0)
+    b = run_batch(sc, ("area_max",), ("area_min", "point_voronoi"), rng=0, progress=False)
+    area_min, point_voronoi = b.episodes
+    assert area_min.captured and area_min.capture_time == 24.0 and area_min.steps == 24
+    assert np.mean(area_min.fallback) == 0.08  # 2 of the 25 decisions
+    assert point_voronoi.capture_time == 23.0 and not point_voronoi.fallback.any()
+
+
+def test_duplicate_labels_are_rejected():
+    with pytest.raises(ValueError, match="distinct labels"):
+        run_batch(SCENARIOS[:1], ("random_walk", "random_walk"), progress=False)
+    with pytest.raises(ValueError, match="distinct labels"):
+        run_batch(SCENARIOS[:1], (DriftEvader(), DriftEvader(0.5)), progress=False)
 
 
 def expected_summary(episodes, cfg):
@@ -106,7 +225,7 @@ def expected_summary(episodes, cfg):
 
 def test_summary_recomputed():
     cfg = PursuitConfig(max_steps=20)
-    batch = run_batch(SCENARIOS[:2], STRATEGIES, ("area_min", "pure_pursuit"), cfg, seed=SEED, progress=False)
+    batch = run_batch(SCENARIOS[:2], STRATEGIES, ("area_min", "pure_pursuit"), cfg, rng=SEED, progress=False)
     s = batch.summary()
     assert set(s) == {"strategies", "baselines", "config"}
     assert set(s["strategies"]) == set(STRATEGIES)

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull, HalfspaceIntersection
 
-from pursuit.evaders import EVADERS, largest_gap_direction, make_evader
+from pursuit.evaders import EVADERS, fibonacci_sphere, largest_gap_direction, make_evader
+from pursuit.protocols import Evader
 
 #: |v| <= speed, relative round-off
 SPEED_RTOL = 1e-12
@@ -59,7 +60,8 @@ def test_speed_bound(name, d):
     for _ in range(10):
         e, P = surrounded(rng, d, 4 if d == 2 else 6)
         ev = make_evader(name, speed)
-        v = ev.velocity(e, P, rng)
+        assert isinstance(ev, Evader) and ev.name == name and ev.speed == speed
+        v = ev(e, P, rng)
         assert v.shape == (d,)
         assert np.all(np.isfinite(v))
         n = np.linalg.norm(v)
@@ -106,7 +108,7 @@ def test_area_max_beats_random_directions(d):
     for _ in range(4 if d == 2 else 2):
         e, P = surrounded(rng, d, 4 if d == 2 else 6)
         A0 = voronoi_area(e, P)
-        v = ev.velocity(e, P, rng)
+        v = ev(e, P, rng)
         gain = voronoi_area(e + AREA_STEP * v, P) - A0
         R = rng.normal(size=(60, d))
         R /= np.linalg.norm(R, axis=1, keepdims=True)
@@ -128,7 +130,7 @@ def test_area_max_unbounded_runs_through_the_gap():
     rng = np.random.default_rng(0)
     e = np.zeros(2)
     P = np.array([[10.0, 3.0], [10.0, -3.0], [8.0, 0.0]])
-    v = make_evader("area_max", 2.0).velocity(e, P, rng)
+    v = make_evader("area_max", 2.0)(e, P, rng)
     np.testing.assert_allclose(np.linalg.norm(v), 2.0, rtol=SPEED_RTOL)
     assert v[0] < -1.9  # heading to -x, through the widest gap
     np.testing.assert_allclose(v / 2.0, largest_gap_direction(e, P), atol=1e-12)
@@ -138,16 +140,16 @@ def test_stationary_and_straight_line():
     rng = np.random.default_rng(1)
     e = np.array([1.0, 2.0])
     P = np.array([[10.0, 2.0], [1.0, 12.0], [-8.0, 2.0], [1.0, -9.0]])
-    assert np.array_equal(make_evader("stationary", 3.0).velocity(e, P, rng), np.zeros(2))
+    assert np.array_equal(make_evader("stationary", 3.0)(e, P, rng), np.zeros(2))
     ev = make_evader("straight_line", 1.5)
-    v1 = ev.velocity(e, P, rng)
+    v1 = ev(e, P, rng)
     away = e - P.mean(axis=0)
     np.testing.assert_allclose(v1, 1.5 * away / np.linalg.norm(away), rtol=1e-12)
     # the heading is kept even when the pursuers move
-    v2 = ev.velocity(e + v1, P + np.array([5.0, -3.0]), rng)
+    v2 = ev(e + v1, P + np.array([5.0, -3.0]), rng)
     np.testing.assert_array_equal(v1, v2)
     # a fresh strategy has no memory of the old heading
-    v3 = make_evader("straight_line", 1.5).velocity(e, P + np.array([0.0, 20.0]), rng)
+    v3 = make_evader("straight_line", 1.5)(e, P + np.array([0.0, 20.0]), rng)
     assert not np.allclose(v3, v1)
 
 
@@ -155,10 +157,10 @@ def test_random_walk_is_seeded_and_isotropic():
     e = np.zeros(2)
     P = np.array([[10.0, 0.0], [0.0, 10.0], [-10.0, 0.0], [0.0, -10.0]])
     ev = make_evader("random_walk", 1.0)
-    a = [ev.velocity(e, P, np.random.default_rng(9)) for _ in range(3)]
+    a = [ev(e, P, np.random.default_rng(9)) for _ in range(3)]
     assert all(np.array_equal(a[0], x) for x in a)
     rng = np.random.default_rng(9)
-    V = np.array([ev.velocity(e, P, rng) for _ in range(2000)])
+    V = np.array([ev(e, P, rng) for _ in range(2000)])
     assert np.linalg.norm(V.mean(axis=0)) < 0.06  # mean resultant ~ 1/sqrt(2000)
     assert len(np.unique(V.round(6), axis=0)) > 1990
 
@@ -170,3 +172,52 @@ def test_make_evader_errors():
         make_evader("largest_gap", speed=-1.0)
     with pytest.raises(ValueError):
         make_evader("largest_gap", speed=float("nan"))
+
+
+def _original_largest_gap_3d(e, P):
+    """The original implementation: sphere built inline, refinement from a fresh default_rng(0) per step."""
+    n = 4000
+    k = np.arange(n) + 0.5
+    phi = np.arccos(1.0 - 2.0 * k / n)
+    theta = np.pi * (1.0 + 5.0**0.5) * k
+    S = np.column_stack([np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)])
+    D = (P - e) / np.linalg.norm(P - e, axis=1, keepdims=True)
+    u = S[int(np.argmin(np.max(S @ D.T, axis=1)))]
+    for step in (0.02, 0.005, 0.001):
+        cand = u + step * np.random.default_rng(0).standard_normal((64, 3))
+        cand = np.vstack([u, cand / np.linalg.norm(cand, axis=1, keepdims=True)])
+        u = cand[int(np.argmin(np.max(cand @ D.T, axis=1)))]
+    return u
+
+
+def test_largest_gap_3d_is_deterministic_and_unchanged():
+    """The cached sphere and the fixed refinement pattern give the original numbers bit for bit."""
+    rng = np.random.default_rng(8)
+    for _ in range(5):
+        e = rng.normal(size=3)
+        P = e + rng.normal(size=(6, 3)) * 10
+        np.testing.assert_array_equal(largest_gap_direction(e, P), _original_largest_gap_3d(e, P))
+    # the global numpy state is not touched
+    state = np.random.get_state()[1].copy()  # noqa: NPY002 - the legacy global state is what is checked
+    largest_gap_direction(e, P)
+    np.testing.assert_array_equal(np.random.get_state()[1], state)  # noqa: NPY002
+
+
+def test_sphere_is_cached_read_only_and_not_built_at_import():
+    import subprocess
+    import sys
+
+    code = "import pursuit.evaders as ev; print(ev.fibonacci_sphere.cache_info().currsize)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "0"
+    S = fibonacci_sphere(4000)
+    assert S is fibonacci_sphere(4000)
+    assert not S.flags.writeable
+    with pytest.raises(ValueError):
+        S[0, 0] = 1.0
+    np.testing.assert_allclose(np.linalg.norm(S, axis=1), 1.0, rtol=1e-12)
+
+
+def test_registry_is_read_only():
+    with pytest.raises(TypeError):
+        EVADERS["teleport"] = EVADERS["stationary"]

@@ -1,4 +1,11 @@
-"""Tests of the pursuit policies (pursuit.policy): closed form vs SOCP, Theorem 1, baselines."""
+"""Tests of the pursuit policies (pursuit.policies, pursuit.flux_step, pursuit.voronoi).
+
+Closed form vs SOCP, Theorem 1, baselines, decisions and fallbacks.
+"""
+
+import copy
+import pickle
+import threading
 
 import numpy as np
 import pytest
@@ -7,12 +14,15 @@ from pursuit import (
     AreaMinimizingPolicy,
     FluxStep,
     InfeasibleStepError,
+    InvalidConfigurationError,
     PointVoronoiPolicy,
     PurePursuitPolicy,
     SafeReachableSet,
     UnboundedCellError,
 )
-from pursuit.policy import voronoi_facets
+from pursuit.policies import decide, make_policy
+from pursuit.protocols import DecidingPolicy, Decision, Policy
+from pursuit.voronoi import voronoi_facets
 from setmem import Ellipsoid
 
 #: SOCP against the closed form where both apply.
@@ -39,7 +49,7 @@ def config(seed, n=4):
 def test_area_minimizing_closed_form():
     E, P = config(0)
     z = SafeReachableSet(E, P).flux()
-    u = AreaMinimizingPolicy(v_max=0.7)(E, P)
+    u = AreaMinimizingPolicy(speed=0.7)(E, P)
     np.testing.assert_allclose(np.linalg.norm(u, axis=1), 0.7, rtol=1e-12)
     np.testing.assert_allclose(u, -0.7 * z / np.linalg.norm(z, axis=1)[:, None], rtol=1e-12)
     # per-pursuer speeds
@@ -96,7 +106,7 @@ def test_socp_with_halfplane_is_feasible_and_optimal():
 def test_policy_with_walls_respects_them():
     E, P = config(4)
     # no pursuer may move in +x faster than 0.1
-    pol = AreaMinimizingPolicy(v_max=1.0, halfplanes=(np.array([[1.0, 0.0]]), np.array([0.1])))
+    pol = AreaMinimizingPolicy(speed=1.0, halfplanes=(np.array([[1.0, 0.0]]), np.array([0.1])))
     u = pol(E, P)
     assert np.all(u[:, 0] <= 0.1 + 1e-7)
     assert np.all(np.linalg.norm(u, axis=1) <= 1 + 1e-7)
@@ -117,10 +127,14 @@ def test_infeasible_constraints_raise():
 
 
 def test_bad_policy_arguments():
-    with pytest.raises(ValueError, match="v_max"):
-        AreaMinimizingPolicy(v_max=0.0)
-    with pytest.raises(ValueError, match="on_unbounded"):
-        AreaMinimizingPolicy(on_unbounded="ignore")
+    with pytest.raises(ValueError, match="speed"):
+        AreaMinimizingPolicy(speed=0.0)
+    with pytest.raises(TypeError, match="fallback"):
+        AreaMinimizingPolicy(fallback=3)
+    with pytest.raises(ValueError, match="policy must be one of"):
+        AreaMinimizingPolicy(fallback="ignore")
+    with pytest.raises(ValueError, match="method"):
+        AreaMinimizingPolicy(method="numeric")
     E, P = config(5)
     with pytest.raises(ValueError, match="halfplanes"):
         AreaMinimizingPolicy(halfplanes=(np.ones((1, 3)), np.ones(1)))(E, P)
@@ -135,7 +149,8 @@ def test_unbounded_policy_raises_or_falls_back():
         with pytest.raises(UnboundedCellError):
             pol(E, P)
     for pol in (
-        AreaMinimizingPolicy(on_unbounded="pure_pursuit"),
+        AreaMinimizingPolicy(fallback="pure_pursuit"),
+        AreaMinimizingPolicy(fallback=PurePursuitPolicy()),
         PointVoronoiPolicy(on_unbounded="pure_pursuit"),
     ):
         np.testing.assert_allclose(pol(E, P), PurePursuitPolicy()(E, P))
@@ -144,7 +159,7 @@ def test_unbounded_policy_raises_or_falls_back():
 def test_pure_pursuit_heads_at_center():
     E = Ellipsoid.ball([1.0, 2.0], 0.3)
     P = np.array([[4.0, 2.0], [1.0, -1.0]])
-    np.testing.assert_allclose(PurePursuitPolicy(v_max=2.0)(E, P), [[-2.0, 0.0], [0.0, 2.0]])
+    np.testing.assert_allclose(PurePursuitPolicy(speed=2.0)(E, P), [[-2.0, 0.0], [0.0, 2.0]])
 
 
 # ---------------------------------------------------------------------------
@@ -156,7 +171,7 @@ def test_theorem1_area_non_increasing(seed):
     rng = np.random.default_rng(seed)
     E0, P0 = config(seed, n=4 + seed % 2)
     v_max, dt, steps = 1.0, 2e-3, 25
-    policy = AreaMinimizingPolicy(v_max=v_max)
+    policy = AreaMinimizingPolicy(speed=v_max)
     for evader in ("random", "worst"):
         E, P = E0, P0.copy()
         A = SafeReachableSet(E, P).area
@@ -187,8 +202,8 @@ def test_theorem1_area_non_increasing(seed):
 @pytest.mark.parametrize("seed", [9, 10])
 def test_point_voronoi_equals_sigma_zero_area_policy_2d(seed):
     E, P = config(seed, n=5)
-    u = PointVoronoiPolicy(v_max=1.3)(E, P)
-    u0 = AreaMinimizingPolicy(v_max=1.3)(Ellipsoid.point(E.center), P)
+    u = PointVoronoiPolicy(speed=1.3)(E, P)
+    u0 = AreaMinimizingPolicy(speed=1.3)(Ellipsoid.point(E.center), P)
     np.testing.assert_allclose(u, u0, atol=BASELINE_ATOL)
 
 
@@ -199,7 +214,7 @@ def test_point_voronoi_3d_cube():
     assert bounded
     np.testing.assert_allclose(measure, 4.0)
     np.testing.assert_allclose(centroid, P / 2, atol=1e-12)
-    u = PointVoronoiPolicy(v_max=1.0)(Ellipsoid.point(np.zeros(3)), P)
+    u = PointVoronoiPolicy(speed=1.0)(Ellipsoid.point(np.zeros(3)), P)
     np.testing.assert_allclose(u, -P / 2, atol=1e-12)
 
 
@@ -235,3 +250,104 @@ def test_point_voronoi_matches_area_policy_3d():
     u_area = AreaMinimizingPolicy()(E, P)
     # the 3-D cell is a mesh approximation (~1e-3), so compare directions loosely
     np.testing.assert_allclose(u_area, u, atol=2e-2)
+
+
+# ---------------------------------------------------------------------------
+# decisions: the policy reports what it did, without side effects
+
+
+def test_decide_reports_cell_and_fallback():
+    """All pursuers outside and surrounding: the paper's step on the cell it returns, no fallback."""
+    E, P = config(13)
+    pol = make_policy("area_min")
+    assert isinstance(pol, DecidingPolicy) and isinstance(pol, Policy)
+    d = pol.decide(E, P)
+    assert isinstance(d, Decision) and not d.fallback
+    assert d.cell is not None and d.cell.bounded
+    np.testing.assert_array_equal(d.cell.pursuers, P)
+    np.testing.assert_array_equal(d.velocities, pol(E, P))
+    z = SafeReachableSet(E, P).flux()
+    np.testing.assert_allclose(d.velocities, -z / np.linalg.norm(z, axis=1, keepdims=True), atol=1e-12)
+    assert not hasattr(pol, "last_set")  # no side-effect attribute
+
+
+def test_area_min_falls_back_when_a_pursuer_is_inside_the_estimate():
+    """A pursuer inside the estimate leaves the uncertainty-aware cell undefined:
+    the area-minimizing pursuers then move to the centroids of mu's Voronoi cell."""
+    E = Ellipsoid([0.0, 0.0], [[9.0, 0.0], [0.0, 4.0]])
+    P = np.array([[2.0, 0.5], [10.0, 0.0], [-8.0, 8.0], [-8.0, -8.0]])  # pursuer 0 is inside
+    d = make_policy("area_min").decide(E, P)
+    assert d.fallback
+    np.testing.assert_array_equal(d.cell.pursuers, P[1:])  # the cell of the pursuers outside
+    np.testing.assert_allclose(d.velocities, PointVoronoiPolicy(1.0)(E, P), atol=1e-12)
+    # without a fallback the policy says why it is undefined
+    with pytest.raises(InvalidConfigurationError, match="pursuer 0 is inside"):
+        AreaMinimizingPolicy()(E, P)
+
+
+def test_unbounded_decision_keeps_the_unbounded_cell():
+    E = Ellipsoid.ball([0.0, 0.0], 0.5)
+    P = np.array([[3.0, 1.0], [3.0, -1.0]])
+    d = AreaMinimizingPolicy(fallback="pure_pursuit").decide(E, P)
+    assert d.fallback and d.cell is not None and not d.cell.bounded
+    # the baseline's switch to pure pursuit is part of its rule: not reported as a fallback
+    d = make_policy("point_voronoi").decide(E, P)
+    assert not d.fallback and d.cell is None
+    np.testing.assert_allclose(d.velocities, PurePursuitPolicy()(E, P))
+
+
+def test_plain_callable_is_wrapped_and_checked():
+    E, P = config(14)
+
+    def toward(estimate, pursuers):
+        return (
+            0.5 * (estimate.center - pursuers) / np.linalg.norm(estimate.center - pursuers, axis=1)[:, None]
+        )
+
+    d = decide(toward, E, P)
+    assert d.cell is None and not d.fallback
+    np.testing.assert_array_equal(d.velocities, toward(E, P))
+    with pytest.raises(ValueError, match=r"shape \(2,\).*expected finite velocities of shape \(4, 2\)"):
+        decide(lambda e, p: np.zeros(2), E, P)
+    with pytest.raises(ValueError, match="finite"):
+        decide(lambda e, p: np.full(p.shape, np.nan), E, P)
+
+
+def test_per_pursuer_speeds_on_every_policy():
+    E, P = config(15)
+    speeds = [0.1, 0.2, 0.3, 0.4]
+    for cls in (AreaMinimizingPolicy, PointVoronoiPolicy, PurePursuitPolicy):
+        u = cls(speeds=speeds)(E, P)
+        np.testing.assert_allclose(np.linalg.norm(u, axis=1), speeds, rtol=1e-12)
+    with pytest.raises(ValueError, match="speeds"):
+        PurePursuitPolicy(speeds=[1.0, -1.0])
+
+
+def test_flux_step_is_owned_by_the_policy_and_safe_to_copy():
+    """Each instance re-solves its own SOCP; copies and pickles rebuild theirs; threads are serialised."""
+    E, P = config(16)
+    walls = (np.array([[1.0, 0.0]]), np.array([0.1]))
+    pol = AreaMinimizingPolicy(halfplanes=walls)
+    u = pol(E, P)
+    step = pol._step
+    assert step is not None
+    np.testing.assert_allclose(pol(E, P), u, atol=SOCP_ATOL)
+    assert pol._step is step  # re-solved, not rebuilt
+    other = AreaMinimizingPolicy(halfplanes=walls)
+    other(E, P)
+    assert other._step is not step
+    for clone in (copy.deepcopy(pol), pickle.loads(pickle.dumps(pol))):
+        assert clone._step is None
+        np.testing.assert_allclose(clone(E, P), u, atol=SOCP_ATOL)
+    out = [None] * 4
+
+    def work(k):
+        out[k] = pol(E, P)
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for x in out:
+        np.testing.assert_allclose(x, u, atol=SOCP_ATOL)

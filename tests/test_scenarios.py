@@ -78,7 +78,7 @@ def check_feasible(sc, spec, n_dirs):
     "spec, n, n_dirs", [(SPEC_2D, 30, N_DIRECTIONS_2D), (SPEC_3D, 8, N_DIRECTIONS_3D)], ids=["2d", "3d"]
 )
 def test_every_scenario_is_feasible(spec, n, n_dirs):
-    scs = random_scenarios(n, seed=11, spec=spec)
+    scs = random_scenarios(n, rng=11, spec=spec)
     assert len(scs) == n
     for sc in scs:
         assert sc.dim == spec.dim
@@ -89,7 +89,7 @@ def test_every_scenario_is_feasible(spec, n, n_dirs):
 def test_feasible_with_tight_margin_spec():
     # small distances relative to the estimates: many draws are rejected, the survivors must be feasible
     spec = ScenarioSpec(distance_range=(8.0, 12.0), axis_range=(1.0, 4.0), capture_radius=3.0, margin=2.0)
-    for sc in random_scenarios(15, seed=5, spec=spec):
+    for sc in random_scenarios(15, rng=5, spec=spec):
         check_feasible(sc, spec, N_DIRECTIONS_2D)
 
 
@@ -104,23 +104,36 @@ def _same(a, b):
 
 @pytest.mark.parametrize("spec", [SPEC_2D, SPEC_3D], ids=["2d", "3d"])
 def test_reproducible(spec):
-    a = random_scenarios(4, seed=7, spec=spec)
-    b = random_scenarios(4, seed=7, spec=spec)
-    c = random_scenarios(4, seed=8, spec=spec)
+    a = random_scenarios(4, rng=7, spec=spec)
+    b = random_scenarios(4, rng=7, spec=spec)
+    c = random_scenarios(4, rng=8, spec=spec)
     assert all(_same(x, y) for x, y in zip(a, b))
     assert not any(_same(x, y) for x, y in zip(a, c))
     # scenario k depends only on (seed, k): a longer list starts with the same scenarios
-    longer = random_scenarios(6, seed=7, spec=spec)
+    longer = random_scenarios(6, rng=7, spec=spec)
     assert all(_same(x, y) for x, y in zip(a, longer[:4]))
     # the scenarios within one list differ
     assert not _same(a[0], a[1])
     # single scenario from an integer seed or an equally seeded generator
     assert _same(random_scenario(3, spec), random_scenario(np.random.default_rng(3), spec))
+    # a generator as the root of a list: one root seed is drawn from it
+    gen = np.random.default_rng(99)
+    root = int(np.random.default_rng(99).integers(0, 2**63))
+    from_gen = random_scenarios(2, rng=gen, spec=spec)
+    assert all(_same(x, y) for x, y in zip(from_gen, random_scenarios(2, rng=root, spec=spec)))
+
+
+@pytest.mark.parametrize("bad", [None, 1.5, "3", True, np.random.RandomState(0)])
+def test_bad_rng_is_named(bad):
+    with pytest.raises(TypeError, match=r"rng must be an int seed or a numpy\.random\.Generator"):
+        random_scenario(bad)
+    with pytest.raises(TypeError, match="rng must be"):
+        random_scenarios(2, rng=bad)
 
 
 def test_distribution_sanity_2d():
     spec = SPEC_2D
-    scs = random_scenarios(40, seed=2, spec=spec)
+    scs = random_scenarios(40, rng=2, spec=spec)
     lo_d, hi_d = spec.distance_range
     lo_a, hi_a = spec.axis_range
     all_d, all_axes, gauges = [], [], []
@@ -150,7 +163,7 @@ def test_distribution_sanity_2d():
 
 def test_distribution_sanity_3d():
     spec = ScenarioSpec(dim=3, n_pursuers=8, distance_range=(20.0, 25.0), axis_range=(2.0, 3.0))
-    for sc in random_scenarios(6, seed=4, spec=spec):
+    for sc in random_scenarios(6, rng=4, spec=spec):
         d = np.linalg.norm(sc.pursuers - sc.evader, axis=1)
         assert np.all(d >= 20.0 * (1 - RANGE_RTOL)) and np.all(d <= 25.0 * (1 + RANGE_RTOL))
         axes = np.sqrt(np.linalg.eigvalsh(np.asarray(sc.estimate.shape)))

@@ -15,6 +15,7 @@ matplotlib.use("Agg")
 import numpy as np
 import pytest
 
+from pursuit import PointVoronoiPolicy, SafeReachableSet
 from pursuit.scenarios import Scenario, ScenarioSpec, random_scenarios
 from pursuit.sensing import SENSING_MODES, Sensing
 from pursuit.simulation import FILTERS, EpisodeResult, PursuitConfig, simulate
@@ -31,8 +32,8 @@ ORACLE_N = 20_000
 ORACLE_RTOL = 1e-5
 ORACLE_INCREASE_ATOL = 1e-5
 
-SCENARIOS_2D = random_scenarios(3, seed=21)
-SCENARIOS_3D = random_scenarios(1, seed=21, spec=ScenarioSpec(dim=3, n_pursuers=6))
+SCENARIOS_2D = random_scenarios(3, rng=21)
+SCENARIOS_3D = random_scenarios(1, rng=21, spec=ScenarioSpec(dim=3, n_pursuers=6))
 
 
 def gauge2(center, shape, x):
@@ -190,7 +191,7 @@ def test_custom_evader_object_and_reproducibility():
     class Drift:
         name = "drift"
 
-        def velocity(self, evader, pursuers, rng):
+        def __call__(self, position, pursuers, rng):
             return np.array([0.6, -0.8])
 
     cfg = PursuitConfig(max_steps=6)
@@ -202,13 +203,13 @@ def test_custom_evader_object_and_reproducibility():
     a = simulate(SCENARIOS_2D[0], "random_walk", cfg, rng=5)
     b = simulate(SCENARIOS_2D[0], "random_walk", cfg, rng=5)
     c = simulate(SCENARIOS_2D[0], "random_walk", cfg, rng=6)
-    for k in EpisodeResult._ARRAYS:
+    for k in EpisodeResult.ARRAYS:
         np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
     assert not np.array_equal(a.evader, c.evader)
 
 
 def _assert_same(a, b):
-    for k in EpisodeResult._ARRAYS:
+    for k in EpisodeResult.ARRAYS:
         x, y = getattr(a, k), getattr(b, k)
         assert x.shape == y.shape, k
         assert x.dtype.kind == y.dtype.kind, k
@@ -260,7 +261,7 @@ def test_plot_returns_axes(episodes):
     ax = episodes[0].plot()
     assert isinstance(ax, Axes)
     assert len(ax.lines) >= episodes[0].pursuers.shape[1] + 1  # trails of every agent
-    fig, own = plt.subplots()
+    _, own = plt.subplots()
     assert episodes[1].plot(ax=own, snapshot=0) is own
     plt.close("all")
     r3 = simulate(SCENARIOS_3D[0], "stationary", PursuitConfig(max_steps=1), rng=0)
@@ -363,19 +364,19 @@ def test_unknown_strategy():
         simulate(SCENARIOS_2D[0], "teleport", PursuitConfig(max_steps=2))
 
 
-def test_area_min_falls_back_when_a_pursuer_is_inside_the_estimate():
-    """A pursuer inside the estimate leaves the uncertainty-aware cell undefined:
-    the area-minimizing pursuers then move to the centroids of mu's Voronoi cell."""
-    from pursuit.policy import PointVoronoiPolicy
-    from pursuit.simulation import make_policy, pursuer_velocities
-
+def test_loop_records_the_policy_fallback():
+    """A pursuer starting inside the estimate: the first move is the fallback's, and it is recorded."""
     E = Ellipsoid([0.0, 0.0], [[9.0, 0.0], [0.0, 4.0]])
     P = np.array([[2.0, 0.5], [10.0, 0.0], [-8.0, 8.0], [-8.0, -8.0]])  # pursuer 0 is inside
-    U, S, inside, used = pursuer_velocities(make_policy("area_min"), E, P)
-    assert inside.tolist() == [True, False, False, False] and used
-    np.testing.assert_allclose(U, PointVoronoiPolicy(1.0)(E, P), atol=1e-12)
-    # all outside and surrounded: the paper's policy, no fallback
-    U2, S2, inside2, used2 = pursuer_velocities(make_policy("area_min"), E, P[1:] * 1.0)
-    assert not used2 and S2.bounded
-    z = S2.flux()
-    np.testing.assert_allclose(U2, -z / np.linalg.norm(z, axis=1, keepdims=True), atol=1e-12)
+    sc = Scenario(np.array([0.5, 0.0]), P, E)
+    r = simulate(sc, "stationary", PursuitConfig(max_steps=2, capture_radius=0.1), rng=0)
+    assert r.fallback[0]
+    np.testing.assert_allclose(r.pursuers[1] - r.pursuers[0], PointVoronoiPolicy(1.0)(E, P), atol=1e-12)
+    # the recorded area is the cell of the pursuers outside the estimate
+    assert r.area[0] == SafeReachableSet(E, P[1:]).measure
+    assert np.isnan(r.area_increase[0])  # Theorem 1 does not apply with a pursuer inside
+
+
+def test_bad_rng_is_named():
+    with pytest.raises(TypeError, match=r"rng must be an int seed or a numpy\.random\.Generator"):
+        simulate(SCENARIOS_2D[0], "stationary", PursuitConfig(max_steps=1), rng=None)

@@ -1,0 +1,300 @@
+"""Pursuit policies: ``policy(estimate, pursuers) -> velocities (N, d)``, ``|u_i| <= v_i``.
+
+* :class:`AreaMinimizingPolicy` (the paper's, eq. 2): ``u_i = -v_i z_i/|z_i|``
+  with ``z_i = dA/dp_i`` the area flux of the uncertainty-aware
+  safe-reachable set; with extra linear constraints (arena walls) each
+  pursuer solves ``min z_i^T u s.t. |u| <= v_i, G_i u <= h_i`` (SOCP,
+  :class:`pursuit.flux_step.FluxStep`).  Where the set is undefined (a
+  pursuer inside the estimate) or unbounded it acts through its
+  ``fallback`` policy.
+* :class:`PointVoronoiPolicy` (refs [1, 2]): treat ``mu`` as the exact evader
+  position and move to the centroid of the shared edge/face of its ordinary
+  Voronoi cell (:func:`pursuit.voronoi.voronoi_facets`).
+* :class:`PurePursuitPolicy`: head straight at ``mu``.
+
+Every policy takes ``speed=`` (one bound for all pursuers) or ``speeds=``
+(one per pursuer, overriding ``speed``), and implements
+:class:`pursuit.protocols.DecidingPolicy`: ``decide(estimate, pursuers)``
+returns a :class:`~pursuit.protocols.Decision` with the velocities, the cell
+it acted on and whether it fell back.
+
+Theorem 1: with ``Sigma`` fixed and ``mu`` moving at speed ``<= v``, the
+area-minimizing policy gives ``dA/dt = sum_i z_i^T u_i + (dA/dmu)^T v
+<= -sum_i |z_i| v + |sum_i z_i| v <= 0`` (Lemma 1 and the triangle
+inequality).
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import Any, NoReturn, cast
+
+import numpy as np
+
+from setmem import Ellipsoid
+
+from ._vocabulary import POLICIES, check_choice, check_speed, check_speeds
+from .cells import FluxMethod, check_flux_method
+from .errors import InvalidConfigurationError, UnboundedCellError
+from .flux_step import FluxStep, broadcast_halfplanes, steer_against
+from .protocols import Decision, Policy
+from .reachable import SafeReachableSet
+from .voronoi import voronoi_facets
+
+__all__ = [
+    "CONTAINS_TOL",
+    "AreaMinimizingPolicy",
+    "PointVoronoiPolicy",
+    "PurePursuitPolicy",
+    "decide",
+    "make_policy",
+    "outside_cell",
+]
+
+#: A pursuer is inside the estimate when ``estimate.contains(p, tol=CONTAINS_TOL)``.
+CONTAINS_TOL = 1e-9
+
+
+def outside_cell(estimate: Ellipsoid, pursuers: np.ndarray) -> tuple[SafeReachableSet | None, np.ndarray]:
+    """The safe-reachable set bounded by the pursuers outside the estimate, and who is inside.
+
+    Pursuers inside the estimate do not bound the uncertainty-aware cell
+    (every point is as close to the estimate as to them).
+
+    Returns
+    -------
+    cell : SafeReachableSet or None
+        None when every pursuer is inside.
+    inside : ndarray of bool, shape (N,)
+    """
+    inside = np.asarray(estimate.contains(pursuers, tol=CONTAINS_TOL), dtype=bool)
+    outside = pursuers[~inside]
+    return (SafeReachableSet(estimate, outside) if outside.shape[0] else None), inside
+
+
+def decide(policy: Policy, estimate: Ellipsoid, pursuers: np.ndarray) -> Decision:
+    """``policy.decide(estimate, pursuers)``, or a plain policy's velocities as a :class:`Decision`.
+
+    The velocities are checked: shape (N, d), finite.
+    """
+    P = np.asarray(pursuers, dtype=float)
+    if hasattr(policy, "decide"):
+        out = policy.decide(estimate, P)
+        if not isinstance(out, Decision):
+            raise TypeError(
+                f"{type(policy).__name__}.decide must return a Decision, got {type(out).__name__}"
+            )
+    else:
+        out = Decision(np.asarray(policy(estimate, P), dtype=float))
+    U = np.asarray(out.velocities, dtype=float)
+    if U.shape != P.shape or not np.all(np.isfinite(U)):
+        raise ValueError(
+            f"policy {type(policy).__name__} returned velocities of shape {U.shape} "
+            f"(finite: {bool(np.all(np.isfinite(U)))}); expected finite velocities of shape {P.shape}"
+        )
+    return out
+
+
+class _SpeedPolicy:
+    """Speed bounds (``speed`` or per-pursuer ``speeds``) and the ``__call__`` of every policy."""
+
+    name = "policy"
+
+    def __init__(self, speed: float = 1.0, *, speeds: Any = None) -> None:
+        self.speed = check_speed(speed)
+        self.speeds = None if speeds is None else check_speeds(speeds)
+
+    def _speeds(self, n: int) -> np.ndarray:
+        """The speed bound of each of ``n`` pursuers, shape (n,)."""
+        if self.speeds is None:
+            return np.full(n, self.speed)
+        return check_speeds(self.speeds, n)
+
+    def decide(self, estimate: Ellipsoid, pursuers: np.ndarray) -> Decision:  # pragma: no cover
+        raise NotImplementedError
+
+    def __call__(self, estimate: Ellipsoid, pursuers: np.ndarray) -> np.ndarray:
+        """Velocities of the pursuers, shape (N, d): ``decide(...).velocities``."""
+        return self.decide(estimate, np.asarray(pursuers, dtype=float)).velocities
+
+    def __repr__(self) -> str:
+        bound = f"speeds={self.speeds.tolist()}" if self.speeds is not None else f"speed={self.speed}"
+        return f"{type(self).__name__}({bound})"
+
+
+def _checked_fallback(fallback: Policy | str | None, speed: float) -> Policy | None:
+    """A fallback policy: None, a policy name (made with ``speed``) or a callable."""
+    if fallback is None:
+        return None
+    if isinstance(fallback, str):
+        return make_policy(fallback, speed)
+    if not callable(fallback):
+        raise TypeError(f"a fallback must be a policy (a callable), a policy name or None, got {fallback!r}")
+    return fallback
+
+
+class PurePursuitPolicy(_SpeedPolicy):
+    """Head straight at the estimate's centre: ``u_i = v_i (mu - p_i)/|mu - p_i|``."""
+
+    name = "pure_pursuit"
+
+    def decide(self, estimate: Ellipsoid, pursuers: np.ndarray) -> Decision:
+        P = np.asarray(pursuers, dtype=float)
+        return Decision(steer_against(P - estimate.center, self._speeds(P.shape[0])))
+
+
+class PointVoronoiPolicy(_SpeedPolicy):
+    """Baseline of refs [1, 2]: ``mu`` taken as the exact evader position.
+
+    Each pursuer sharing a facet with the ordinary Voronoi cell of ``mu``
+    moves at full speed towards that facet's centroid (move-to-centroid,
+    paper Example 1); a pursuer sharing no facet heads at ``mu``.
+
+    Parameters
+    ----------
+    speed : float
+    speeds : array_like, shape (N,), optional
+    on_unbounded : policy, policy name or None
+        Acts where the Voronoi cell of ``mu`` is unbounded; None raises
+        :class:`UnboundedCellError` there.  This switch is part of the
+        baseline's rule, so its decisions report ``fallback=False`` (the
+        published baselines count no fallbacks).
+    """
+
+    name = "point_voronoi"
+
+    def __init__(
+        self, speed: float = 1.0, *, speeds: Any = None, on_unbounded: Policy | str | None = None
+    ) -> None:
+        super().__init__(speed, speeds=speeds)
+        self.on_unbounded = _checked_fallback(on_unbounded, self.speed)
+
+    def decide(self, estimate: Ellipsoid, pursuers: np.ndarray) -> Decision:
+        P = np.asarray(pursuers, dtype=float)
+        mu = estimate.center
+        bounded, measure, centroid = voronoi_facets(mu, P)
+        if not bounded:
+            if self.on_unbounded is None:
+                raise UnboundedCellError(
+                    "the Voronoi cell of the estimate's centre is unbounded, so the policy is undefined "
+                    "(give it on_unbounded='pure_pursuit')"
+                )
+            return Decision(np.asarray(self.on_unbounded(estimate, P), dtype=float))
+        target = np.where(measure[:, None] > 0, centroid, mu)
+        return Decision(steer_against(P - target, self._speeds(P.shape[0])))
+
+
+def _unbounded() -> NoReturn:
+    raise UnboundedCellError(
+        "the safe-reachable set is unbounded, so the policy is undefined "
+        "(give it a fallback, e.g. fallback='pure_pursuit')"
+    )
+
+
+class AreaMinimizingPolicy(_SpeedPolicy):
+    """The paper's uncertainty-aware area-minimizing policy.
+
+    Parameters
+    ----------
+    speed : float
+        Common speed bound.
+    speeds : array_like, shape (N,), optional
+        Per-pursuer speed bounds (override ``speed``).
+    halfplanes : (G, h), optional
+        Extra linear constraints ``G_i u_i <= h_i`` on the velocities, ``G``
+        of shape (m, d) (shared) or (N, m, d), ``h`` of shape (m,) or (N, m).
+        Solved by :class:`pursuit.flux_step.FluxStep`.
+    fallback : policy, policy name or None
+        Acts for all pursuers when the safe-reachable set is undefined (a
+        pursuer inside the estimate) or unbounded; None raises there
+        (:class:`InvalidConfigurationError`, :class:`UnboundedCellError`).
+    method : {"explicit", "implicit"}
+        Flux formula (:meth:`pursuit.SafeReachableSet.flux`).
+
+    Notes
+    -----
+    ``u_i = -v_i z_i / |z_i|``, ``z_i = dA/dp_i``; a pursuer with zero flux
+    (owning no boundary) gets zero velocity.  With ``halfplanes`` the
+    instance owns one :class:`~pursuit.flux_step.FluxStep` (built on first
+    use for the pursuer count, re-solved afterwards) and a lock, so calls
+    from several threads are serialised.  Copies and pickles (process-pool
+    workers) leave both behind and build their own.
+    """
+
+    name = "area_min"
+
+    def __init__(
+        self,
+        speed: float = 1.0,
+        *,
+        speeds: Any = None,
+        halfplanes: tuple[Any, Any] | None = None,
+        fallback: Policy | str | None = None,
+        method: FluxMethod = "explicit",
+    ) -> None:
+        super().__init__(speed, speeds=speeds)
+        self.halfplanes = halfplanes
+        self.fallback = _checked_fallback(fallback, self.speed)
+        self.method = cast(FluxMethod, check_flux_method(method))
+        self._step: FluxStep | None = None
+        self._lock = threading.Lock()
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state.update(_step=None, _lock=None)  # rebuilt where it is used
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state, _lock=threading.Lock())
+
+    def decide(self, estimate: Ellipsoid, pursuers: np.ndarray) -> Decision:
+        """The area-minimizing step on the cell of all pursuers, or the fallback's."""
+        P = np.asarray(pursuers, dtype=float)
+        cell, inside = outside_cell(estimate, P)
+        if cell is not None and cell.bounded and not np.any(inside):
+            return Decision(self.velocities(cell), cell, False)
+        if self.fallback is None:
+            if np.any(inside):
+                raise InvalidConfigurationError(
+                    f"pursuer {int(np.argmax(inside))} is inside the estimate, so the safe-reachable set "
+                    "is undefined (give the policy a fallback)"
+                )
+            _unbounded()
+        return Decision(np.asarray(self.fallback(estimate, P), dtype=float), cell, True)
+
+    def velocities(self, S: SafeReachableSet) -> np.ndarray:
+        """Velocities for an already built :class:`SafeReachableSet`, shape (N, d).
+
+        An unbounded set is handed to the fallback (or raises without one).
+        """
+        N, d = S.pursuers.shape
+        speeds = self._speeds(N)
+        if not S.bounded:
+            if self.fallback is None:
+                _unbounded()
+            return np.asarray(self.fallback(S.estimate, np.asarray(S.pursuers)), dtype=float)
+        z = S.flux(method=self.method)
+        if self.halfplanes is None:
+            return steer_against(z, speeds)
+        G, h = broadcast_halfplanes(self.halfplanes, N, d)
+        with self._lock:
+            step = self._step
+            if step is None or step.shape != (N, d, G.shape[1]):
+                step = self._step = FluxStep(N, d, G.shape[1])
+            return step.solve(z, speeds, G, h)
+
+
+def make_policy(name: str, speed: float = 1.0, *, fallback: Policy | str = "point_voronoi") -> Policy:
+    """A pursuer policy by name (:data:`pursuit._vocabulary.POLICIES`), as the loop uses it.
+
+    ``area_min`` acts through ``fallback`` (a policy or a name; default
+    move-to-centroid) where its cell is undefined or unbounded;
+    ``point_voronoi`` falls back to pure pursuit where the Voronoi cell of
+    ``mu`` is unbounded; ``pure_pursuit`` is always defined.
+    """
+    check_choice(name, POLICIES, "policy")
+    if name == "area_min":
+        return AreaMinimizingPolicy(speed, fallback=fallback)
+    if name == "point_voronoi":
+        return PointVoronoiPolicy(speed, on_unbounded=PurePursuitPolicy(speed))
+    return PurePursuitPolicy(speed)

@@ -1,0 +1,102 @@
+"""The ordinary Voronoi cell of a point among the pursuers (the ``Sigma -> 0`` limit).
+
+The cell of ``mu`` is ``{x | |x - mu| <= |x - p_i| for all i}``, the
+half-spaces ``(p_i - mu)^T x <= (|p_i|^2 - |mu|^2) / 2``.  The
+move-to-centroid baseline (:class:`pursuit.policies.PointVoronoiPolicy`,
+paper Example 1) needs, for every pursuer, the facet it shares with that
+cell: its length (2-D) or area (3-D) and its centroid.  Computed with
+scipy's Qhull, independently of :mod:`pursuit`'s cells.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["voronoi_facets"]
+
+#: Facet vertices are those within this (relative) distance of the facet's plane.
+FACET_RTOL = 1e-9
+#: The facet normals surround the origin when every hull plane is this far beyond it.
+SURROUND_ATOL = 1e-12
+
+
+def _surrounded(A: np.ndarray) -> bool:
+    """True when the directions ``A`` (rows) surround the origin strictly (a bounded cell)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    N, d = A.shape
+    if N <= d:
+        return False
+    try:
+        hull = ConvexHull(A / np.linalg.norm(A, axis=1)[:, None])
+    except QhullError:
+        return False
+    return bool(np.all(hull.equations[:, -1] < -SURROUND_ATOL))
+
+
+def _facet_2d(pts: np.ndarray) -> tuple[float, np.ndarray] | None:
+    """Length and midpoint of the edge through ``pts`` (None if it is a point)."""
+    if len(pts) < 2:
+        return None
+    j = np.argmax(np.linalg.norm(pts - pts[0], axis=1))
+    return float(np.linalg.norm(pts[j] - pts[0])), 0.5 * (pts[0] + pts[j])
+
+
+def _facet_3d(pts: np.ndarray, normal: np.ndarray) -> tuple[float, np.ndarray] | None:
+    """Area and centroid of the convex face with vertices ``pts`` in the plane of ``normal``.
+
+    The vertices are ordered by angle in the plane and the face is
+    fan-triangulated from their mean.  None if the face is degenerate.
+    """
+    if len(pts) < 3:
+        return None
+    e1 = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(normal, e1)
+    m = pts.mean(axis=0)
+    ang = np.arctan2((pts - m) @ e2, (pts - m) @ e1)
+    pts = pts[np.argsort(ang)]
+    nxt = np.roll(pts, -1, axis=0)
+    tri = 0.5 * np.linalg.norm(np.cross(pts - m, nxt - m), axis=1)
+    if tri.sum() <= 0:
+        return None
+    return float(tri.sum()), (tri[:, None] * (m + pts + nxt) / 3.0).sum(axis=0) / tri.sum()
+
+
+def voronoi_facets(mu: np.ndarray, P: np.ndarray) -> tuple[bool, np.ndarray, np.ndarray]:
+    """Shared facets of the ordinary Voronoi cell of ``mu`` against points ``P``.
+
+    Parameters
+    ----------
+    mu : array_like, shape (d,)
+    P : array_like, shape (N, d)
+        d in {2, 3}.
+
+    Returns
+    -------
+    bounded : bool
+    measure : ndarray, shape (N,)
+        Length (2-D) or area (3-D) of the facet shared with each pursuer (0 if none).
+    centroid : ndarray, shape (N, d)
+        Centroid of each facet (``mu`` where there is none).
+    """
+    from scipy.spatial import HalfspaceIntersection
+
+    mu = np.asarray(mu, dtype=float)
+    P = np.asarray(P, dtype=float)
+    N, d = P.shape
+    A = P - mu
+    b = 0.5 * (np.sum(P * P, axis=1) - mu @ mu)  # A x <= b  <=>  closer to mu than to p_i
+    measure = np.zeros(N)
+    centroid = np.tile(mu, (N, 1))
+    if not _surrounded(A):
+        return False, measure, centroid
+    V = HalfspaceIntersection(np.column_stack([A, -b]), mu).intersections
+    size = 1.0 + float(np.abs(V).max())
+    for i in range(N):
+        nrm = np.linalg.norm(A[i])
+        pts = V[np.abs(V @ A[i] - b[i]) <= FACET_RTOL * nrm * size]
+        facet = _facet_2d(pts) if d == 2 else _facet_3d(pts, A[i] / nrm)
+        if facet is not None:
+            measure[i], centroid[i] = facet
+    return True, measure, centroid
