@@ -16,24 +16,28 @@ import json
 import os
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
+from ._vocabulary import FALLBACKS, FILTERS, NOISE_DRAWS, POLICIES, SENSING_MODES
 from .batch import run_batch
+from .results import BatchResult
 from .scenarios import ScenarioSpec, random_scenarios
-from .sensing import NOISE_DRAWS, SENSING_MODES, Sensing
-from .simulation import FILTERS, POLICIES, PursuitConfig
+from .sensing import Sensing
+from .simulation import PursuitConfig
 
 PAPER_STRATEGIES = ("area_max", "largest_gap", "random_walk")
 
 
-def _positive_int(text):
+def _positive_int(text: str) -> int:
     value = int(text)
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text}")
     return value
 
 
-def _parser():
+def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="python -m pursuit", description="Uncertainty-aware multi-agent pursuit."
     )
@@ -63,7 +67,7 @@ def _parser():
     )
     r.add_argument(
         "--fallback",
-        choices=POLICIES[1:],
+        choices=FALLBACKS,
         default="point_voronoi",
         help="what area_min pursuers do when their cell is undefined or unbounded",
     )
@@ -83,7 +87,7 @@ def _parser():
     return p
 
 
-def _table(summary):
+def _table(summary: dict[str, Any]) -> str:
     rows = [("area_min", s, v) for s, v in summary["strategies"].items()]
     rows += [(p, s, v) for p, g in summary["baselines"].items() for s, v in g.items()]
     head = (
@@ -102,7 +106,7 @@ def _table(summary):
     return "\n".join(lines)
 
 
-def reproduce(args, parser=None):
+def reproduce(args: argparse.Namespace, parser: argparse.ArgumentParser | None = None) -> int:
     try:
         spec, config = _settings(args)
     except ValueError as exc:  # a bad combination of options: say so like argparse does
@@ -114,7 +118,7 @@ def reproduce(args, parser=None):
     return _run(args, spec, config, out, time.perf_counter())
 
 
-def _settings(args):
+def _settings(args: argparse.Namespace) -> tuple[ScenarioSpec, PursuitConfig]:
     """The scenario distribution and episode settings of the command line (validated)."""
     n_pursuers = args.pursuers or (4 if args.dim == 2 else 6)
     spec = ScenarioSpec(
@@ -133,7 +137,7 @@ def _settings(args):
     return spec, config
 
 
-def _run(args, spec, config, out, t0):
+def _run(args: argparse.Namespace, spec: ScenarioSpec, config: PursuitConfig, out: Path, t0: float) -> int:
     scenarios = random_scenarios(args.scenarios, args.seed, spec)
     policies = ("area_min",) if args.no_baselines else POLICIES
     batch = run_batch(
@@ -156,7 +160,7 @@ def _run(args, spec, config, out, t0):
     return 0
 
 
-def _figures(batch, out, dim):
+def _figures(batch: BatchResult, out: Path, dim: int) -> None:
     from .plot import animate_episode, fig_distance, fig_max_eig, fig_snapshots
 
     main = batch.select("area_min")
@@ -173,7 +177,7 @@ def _figures(batch, out, dim):
         animate_episode(run, out / "episode.gif")
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
     if args.command == "reproduce":

@@ -45,8 +45,8 @@ def check_stats(v, n):
 def reproduced(tmp_path_factory):
     out = tmp_path_factory.mktemp("cli") / "out"
     env = dict(os.environ, MPLBACKEND="Agg")
-    cmd = [sys.executable, "-m", "pursuit", "reproduce", "--out", str(out), "--scenarios", "2", "--workers", "1",
-           "--max-steps", "40", "--quiet"]  # fmt: skip
+    cmd = [sys.executable, "-m", "pursuit", "reproduce", "--out", str(out), "--scenarios", "2",
+           "--workers", "1", "--max-steps", "40", "--quiet"]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=TIMEOUT_S)
     assert proc.returncode == 0, proc.stderr
     return out, proc
