@@ -44,21 +44,19 @@ def _reference_area(dim, E, P):
     if dim == 2:
         from pursuit.cell2d import Cell2D
 
-        return Cell2D(E.center, E.shape, P, gauss_nodes=32, subintervals=400).area
+        return Cell2D(E, P, gauss_nodes=32, subintervals=400).measure
     from pursuit.cell3d import Cell3D
 
     # independent of the default method (quadratic triangles on the true
     # ownership curves): flat triangles with the linear cut at levels 6 and 7,
     # Richardson-extrapolated for their O(h^2) error (~1e-6 relative)
-    coarse, fine = (
-        Cell3D(E.center, E.shape, P, level=k, order=1, exact_crossings=False).area for k in (6, 7)
-    )
+    coarse, fine = (Cell3D(E, P, level=k, order=1, exact_crossings=False).measure for k in (6, 7))
     return (4.0 * fine - coarse) / 3.0
 
 
 def bench(dim, repeats, rng):
     E, P = _config(dim, rng)
-    policy = AreaMinimizingPolicy(v_max=1.0)
+    policy = AreaMinimizingPolicy(speed=1.0)
 
     def step():
         S = SafeReachableSet(E, P)
@@ -72,7 +70,7 @@ def bench(dim, repeats, rng):
         S, _ = step()
         times.append(time.perf_counter() - t0)
     ref = _reference_area(dim, E, P)
-    err = abs(S.area - ref) / ref
+    err = abs(S.measure - ref) / ref  # a 3-D set has no .area
     return statistics.median(times), min(times), err
 
 

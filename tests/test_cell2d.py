@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull, HalfspaceIntersection
 
-from pursuit import SafeReachableSet, UnboundedCellError
+from pursuit import QuadratureWarning, SafeReachableSet, UnboundedCellError
 from pursuit.cell2d import Cell2D
+from pursuit.cells import BoundaryMesh, BoundaryPiece, Cell
 from setmem import Ellipsoid
 
 #: Area against a grid count of {q | dist(q, E) <= min_i |q - p_i|}.
@@ -29,6 +30,13 @@ VORONOI_RTOL = 1e-9
 BOUNDARY_RTOL = 1e-8
 #: Finite-difference step, relative to the configuration's size.
 FD_STEP = 1e-5
+#: mesh() polygon: shoelace area against the quadrature area at MESH_FINE vertices,
+#: and the factor by which its error must drop from MESH_COARSE (second order: ~1/16).
+MESH_AREA_RTOL = 1e-4
+MESH_COARSE, MESH_FINE = 400, 1600
+MESH_CONVERGENCE = 0.15
+#: ... unless the cell is a polygon (Sigma = 0, vertices at its corners): then exact up to round-off.
+MESH_EXACT_RTOL = 1e-12
 
 
 def random_shape(rng, lo=0.1, hi=1.5):
@@ -58,13 +66,38 @@ def random_bounded_config(rng, n_pursuers=4, shape=None):
 
 
 def grid_area(E, P, box, h):
-    """Midpoint-rule count of the cell on a grid of spacing h over box = (x0, x1, y0, y1)."""
+    """Midpoint-rule count of the cell on a grid of spacing h over box = (x0, x1, y0, y1).
+
+    ``E.distance`` is needed only where the bounds ``|q - mu| - r_max <=
+    dist(q, E) <= max(|q - mu| - r_min, 0)`` (E lies between the balls of
+    its smallest and largest semi-axis) do not decide the inequality.
+    """
     xs = np.arange(box[0] + h / 2, box[1], h)
     ys = np.arange(box[2] + h / 2, box[3], h)
     X, Y = np.meshgrid(xs, ys)
     Q = np.column_stack([X.ravel(), Y.ravel()])
     dP = np.sqrt(np.min(((Q[:, None, :] - P[None, :, :]) ** 2).sum(-1), axis=1))
-    return np.count_nonzero(E.distance(Q) <= dP) * h * h
+    rho = np.linalg.norm(Q - E.center, axis=1)
+    r_min, r_max = E.semi_axes[0], E.semi_axes[-1]
+    sure = np.maximum(rho - r_min, 0.0) <= dP
+    band = ~sure & (rho - r_max <= dP)
+    return (np.count_nonzero(sure) + np.count_nonzero(E.distance(Q[band]) <= dP[band])) * h * h
+
+
+def shoelace(V):
+    """Signed area of the closed polygon through the rows of V (positive if counter-clockwise)."""
+    x, y = V[:, 0], V[:, 1]
+    return 0.5 * (np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+
+
+def assert_on_boundary(E, P, Q, owner):
+    """dist(q, E) == |q - p_owner| == min_i |q - p_i| for every row of Q."""
+    dE = E.distance(Q)
+    dP = np.linalg.norm(Q[:, None, :] - P[None, :, :], axis=2)
+    tol = BOUNDARY_RTOL * (1 + np.abs(P).max())
+    mine = dP[np.arange(len(Q)), owner]
+    np.testing.assert_allclose(dE, mine, rtol=0, atol=tol)
+    assert np.all(mine <= dP.min(axis=1) + tol)
 
 
 def fd_area_gradient(E, P, i):
@@ -152,10 +185,11 @@ def test_thin_ellipse_quadrature_converged():
     Sig = R @ np.diag([4.0, 4.0 / 1e4]) @ R.T
     ang = np.arange(6) * np.pi / 3 + 0.2
     P = 4.0 * np.column_stack([np.cos(ang), np.sin(ang)])
-    S = SafeReachableSet(Ellipsoid([0.0, 0.0], Sig), P)
+    E = Ellipsoid([0.0, 0.0], Sig)
+    S = SafeReachableSet(E, P)
     assert S.bounded
-    fine = Cell2D(np.zeros(2), Sig, P, gauss_nodes=24, subintervals=400)
-    assert abs(S.area - fine.area) <= 1e-6 * fine.area
+    fine = Cell2D(E, S.pursuers, gauss_nodes=24, subintervals=400)
+    assert abs(S.area - fine.measure) <= 1e-6 * fine.measure
     assert np.abs(S.flux() - fine.flux()).max() <= 1e-5 * np.abs(fine.flux()).max()
 
 
@@ -180,7 +214,7 @@ def test_rank_one_flux_matches_finite_differences():
     E, P, S = random_bounded_config(rng, n_pursuers=4, shape=0.8 * np.outer(v, v))
     F = S.flux()
     scale = np.abs(F).max()
-    assert np.abs(F - S.flux("implicit")).max() <= FORMULA_RTOL * scale
+    assert np.abs(F - S.flux(method="implicit")).max() <= FORMULA_RTOL * scale
     for i in range(len(P)):
         assert np.abs(F[i] - fd_area_gradient(E, P, i)).max() <= FD_FLUX_RTOL * scale
 
@@ -207,7 +241,10 @@ def test_flux_pursuer_is_local():
     for i in range(6):
         np.testing.assert_allclose(S.flux(i), F[i], rtol=0, atol=1e-13 * np.abs(F).max())
         np.testing.assert_allclose(
-            S.flux_pursuer(i, method="implicit"), S.flux("implicit")[i], rtol=0, atol=1e-13 * np.abs(F).max()
+            S.flux_pursuer(i, method="implicit"),
+            S.flux(method="implicit")[i],
+            rtol=0,
+            atol=1e-13 * np.abs(F).max(),
         )
     S5 = SafeReachableSet(E, np.delete(P, 3, axis=0))
     assert S5.bounded
@@ -240,7 +277,7 @@ def test_sigma_zero_is_voronoi_cell_and_move_to_centroid(seed):
     expect = np.array([l * (p - c) / np.linalg.norm(p - mu) for p, (l, c) in zip(P, edges)])
     scale = np.abs(expect).max()
     assert np.abs(S0.flux() - expect).max() <= VORONOI_RTOL * scale
-    assert np.abs(S0.flux("implicit") - expect).max() <= VORONOI_RTOL * scale
+    assert np.abs(S0.flux(method="implicit") - expect).max() <= VORONOI_RTOL * scale
     # Sigma = eps^2 Sigma_1 -> 0: the error decreases linearly with eps
     errs = []
     for eps in (1e-2, 1e-3):
@@ -274,6 +311,11 @@ def test_unbounded_reported(P):
         S.flux_center()
     with pytest.raises(UnboundedCellError):
         S.boundary(10)
+    with pytest.raises(UnboundedCellError):
+        S.mesh()
+    with pytest.raises(UnboundedCellError):
+        S.cell.pieces(10)
+    assert S.owners_present.size == 0
     assert isinstance(UnboundedCellError("x"), ValueError)
 
 
@@ -307,11 +349,7 @@ def test_boundary_points_are_on_the_boundary(seed):
     E, P, S = random_bounded_config(rng, n_pursuers=5)
     Q, owner = S.boundary(300)
     assert Q.shape == (300, 2) and owner.shape == (300,)
-    dE = E.distance(Q)
-    dP = np.linalg.norm(Q[:, None, :] - P[None, :, :], axis=2)
-    tol = BOUNDARY_RTOL * (1 + np.abs(P).max())
-    np.testing.assert_allclose(dE, dP[np.arange(300), owner], rtol=0, atol=tol)
-    assert np.all(dP[np.arange(300), owner] <= dP.min(axis=1) + tol)
+    assert_on_boundary(E, P, Q, owner)
     assert set(np.unique(owner)) <= set(S.owners_present.tolist())
 
 
@@ -330,17 +368,17 @@ def test_bad_inputs_raise_clear_errors():
         SafeReachableSet(E, [3.0, 0.0])
     with pytest.raises(ValueError, match="at least one"):
         SafeReachableSet(E, np.zeros((0, 2)))
-    with pytest.raises(ValueError, match="pursuer 1 .*inside"):
+    with pytest.raises(ValueError, match=r"pursuer 1 .*inside"):
         SafeReachableSet(E, [[3.0, 0.0], [0.5, 0.1], [-2.0, -2.0]])
-    with pytest.raises(ValueError, match="pursuer 2 .*on the estimate"):
+    with pytest.raises(ValueError, match=r"pursuer 2 .*on the estimate"):
         SafeReachableSet(E, [[3.0, 0.0], [-2.0, 2.0], [1.0, 0.0]])  # on the boundary
     with pytest.raises(ValueError, match="pursuers 0 and 2 coincide"):
         SafeReachableSet(E, [[3.0, 0.0], [-2.0, 2.0], [3.0, 0.0]])
-    with pytest.raises(TypeError, match="setmem.Ellipsoid"):
+    with pytest.raises(TypeError, match=r"setmem.Ellipsoid"):
         SafeReachableSet(([0.0, 0.0], np.eye(2)), good)
-    with pytest.raises(ValueError, match="2-D or 3-D"):
+    with pytest.raises(ValueError, match=r"2-D or 3-D"):
         SafeReachableSet(Ellipsoid(np.zeros(4), np.eye(4)), np.ones((3, 4)) * 5)
-    with pytest.raises(ValueError, match="pursuer 0 .*inside"):
+    with pytest.raises(ValueError, match=r"pursuer 0 .*inside"):
         SafeReachableSet(Ellipsoid.point([1.0, 1.0]), [[1.0, 1.0], [3.0, 3.0]])
     S = SafeReachableSet(E, good)
     with pytest.raises(ValueError, match="explicit"):
@@ -382,31 +420,154 @@ def test_fused_breakpoints_match_full_newton(seed):
     Sig = random_shape(rng)
     ang = rng.uniform(0, 2 * np.pi) + 2 * np.pi * np.arange(n) / n + rng.uniform(-0.2, 0.2, n)
     P = mu + rng.uniform(2.5, 3.5, (n, 1)) * np.column_stack([np.cos(ang), np.sin(ang)])
-    fast = Cell2D(mu, Sig, P)
+    E = Ellipsoid(mu, Sig)
+    fast = Cell2D(E, P)
     assert fast.bounded
     F = fast.flux()
-    full = Cell2D(mu, Sig, P)
-    full.pieces
-    for got, want in zip(fast.pieces, full.pieces):
+    full = Cell2D(E, P)
+    full.arcs
+    for got, want in zip(fast.arcs, full.arcs):
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
-    assert abs(fast.area - full.area) <= 1e-11 * full.area
+    assert abs(fast.measure - full.measure) <= 1e-11 * full.measure
     assert np.abs(F - full.flux()).max() <= 1e-10 * np.abs(F).max()
-    fine = Cell2D(mu, Sig, P, gauss_nodes=32, subintervals=400)
-    assert abs(fast.area - fine.area) <= 1e-8 * fine.area
+    fine = Cell2D(E, P, gauss_nodes=32, subintervals=400)
+    assert abs(fast.measure - fine.measure) <= 1e-8 * fine.measure
 
 
 #: nearly unbounded cells: quadrature vs a dense boundary polygon
 NEAR_UNBOUNDED_RTOL = 1e-4
 
 
+def test_spiky_cell_area_is_resolved():
+    """A 3-pursuer cell with a spike reaching ~250 away (7 levels of adaptive halving).
+
+    The reference is the shoelace area of a dense polygon through boundary
+    points (no quadrature involved).  The reduced, default-run version of
+    :func:`test_nearly_unbounded_cell_area_is_resolved`.
+    """
+    _, _, S = random_bounded_config(np.random.default_rng(208), n_pursuers=3)
+    q, _ = S.boundary(200_000)
+    assert np.abs(q).max() > 200.0
+    assert S.area == pytest.approx(shoelace(q), rel=NEAR_UNBOUNDED_RTOL)
+
+
+@pytest.mark.slow
 def test_nearly_unbounded_cell_area_is_resolved():
     """A 3-pursuer cell with a very long spike: adaptive refinement must reach it.
 
     The reference is the shoelace area of a dense polygon through boundary
     points (no quadrature involved); 8 refinement levels used to be 2.3 % off.
     """
-    E, P, S = random_bounded_config(np.random.default_rng(200), n_pursuers=3)
+    _, _, S = random_bounded_config(np.random.default_rng(200), n_pursuers=3)
     q, _ = S.boundary(4_000_000)  # the spike reaches ~1e4 away: dense enough for 1e-4
-    x, y = q[:, 0], q[:, 1]
-    poly = 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
-    assert S.area == pytest.approx(poly, rel=NEAR_UNBOUNDED_RTOL)
+    assert S.area == pytest.approx(shoelace(q), rel=NEAR_UNBOUNDED_RTOL)
+
+
+def test_unresolved_quadrature_warns_at_the_caller():
+    # Sigma = 0 and an uncovered arc of -1e-9: a spike ~1e9 long, beyond 30 halvings
+    ang = np.array([0.0, np.pi / 2, 3 * np.pi / 2 - 1e-9])
+    S = SafeReachableSet(Ellipsoid.point([0.0, 0.0]), 2.0 * np.column_stack([np.cos(ang), np.sin(ang)]))
+    assert S.bounded
+    with pytest.warns(QuadratureWarning, match="halvings") as record:
+        S.area
+    assert record[0].filename == __file__  # attributed to the caller, not to pursuit's internals
+
+
+# ---------------------------------------------------------------------------
+# the Cell protocol: mesh(), pieces(), settings, caches
+
+
+def _mesh_configs():
+    """A full-rank, a rank-1 and a zero estimate, each well surrounded (seeded)."""
+    rng = np.random.default_rng(300)
+    v = np.array([np.cos(1.1), np.sin(1.1)])
+    out = [random_bounded_config(rng, n_pursuers=5)]
+    out.append(random_bounded_config(rng, n_pursuers=4, shape=0.9 * np.outer(v, v)))
+    out.append(random_bounded_config(rng, n_pursuers=6, shape=np.zeros((2, 2))))
+    return out
+
+
+@pytest.mark.parametrize("k", range(3))
+def test_mesh_is_a_closed_ccw_polygon_on_the_boundary(k):
+    E, P, S = _mesh_configs()[k]
+    assert isinstance(S.cell, Cell)
+    M = S.mesh()
+    assert isinstance(M, BoundaryMesh)
+    V = M.vertices.shape[0]
+    assert MESH_COARSE <= V <= MESH_COARSE + 2 * len(S.cell.arcs.lo)
+    idx = np.arange(V)
+    np.testing.assert_array_equal(M.elements, np.column_stack([idx, np.roll(idx, -1)]))
+    # every vertex starts a segment of its owner and lies on that owner's part of the boundary
+    assert_on_boundary(E, P, M.vertices, M.owner)
+    assert set(M.owner.tolist()) == set(S.owners_present.tolist())
+    # counter-clockwise, and the polygon's area converges to the measure at second order
+    err = [abs(shoelace(S.cell.mesh(n).vertices) - S.area) for n in (MESH_COARSE, MESH_FINE)]
+    assert shoelace(M.vertices) > 0
+    assert err[1] <= MESH_AREA_RTOL * S.area
+    assert err[1] <= max(MESH_CONVERGENCE * err[0], MESH_EXACT_RTOL * S.area)
+    with pytest.raises(ValueError, match="n >= 3"):
+        S.cell.mesh(2)
+
+
+@pytest.mark.parametrize("k", range(3))
+def test_pieces_are_polylines_of_their_owners(k):
+    E, P, S = _mesh_configs()[k]
+    n = 300
+    pieces = S.pieces(n)
+    assert all(isinstance(p, BoundaryPiece) for p in pieces)
+    assert n <= sum(len(p.vertices) for p in pieces) <= n + 2 * len(pieces)
+    tol = BOUNDARY_RTOL * (1 + np.abs(P).max())
+    for p, nxt in zip(pieces, pieces[1:] + pieces[:1]):
+        assert_on_boundary(E, P, p.vertices, np.full(len(p.vertices), p.owner))
+        m = len(p.vertices)
+        np.testing.assert_array_equal(p.elements, np.column_stack([np.arange(m - 1), np.arange(1, m)]))
+        # consecutive arcs meet (counter-clockwise, cyclically)
+        np.testing.assert_allclose(p.vertices[-1], nxt.vertices[0], rtol=0, atol=tol)
+    assert {p.owner for p in pieces} == set(S.owners_present.tolist())
+    # the joined polylines form the same closed polygon as the mesh's own construction
+    ring = np.vstack([p.vertices[:-1] for p in pieces])
+    assert shoelace(ring) == pytest.approx(S.area, rel=MESH_AREA_RTOL * 10)
+
+
+@pytest.mark.parametrize(
+    "settings, match",
+    [
+        ({"gauss_nodes": 2}, "gauss_nodes must be an integer >= 3"),
+        ({"gauss_nodes": 8.0}, "gauss_nodes must be an integer"),
+        ({"gauss_nodes": True}, "gauss_nodes must be an integer"),
+        ({"subintervals": 0}, "subintervals must be an integer >= 1"),
+        ({"subintervals": "12"}, "subintervals must be an integer"),
+    ],
+)
+def test_bad_accuracy_settings_raise(settings, match):
+    E = Ellipsoid([0.0, 0.0], [[1.0, 0.0], [0.0, 0.5]])
+    P = np.array([[3.0, 0.0], [-2.0, 2.0], [-2.0, -2.0]])
+    with pytest.raises(ValueError, match=match):
+        Cell2D(E, P, **settings)
+    with pytest.raises(ValueError, match=match):
+        SafeReachableSet(E, P, **settings)
+
+
+def test_accuracy_settings_are_keyword_only_and_used():
+    E = Ellipsoid([0.0, 0.0], [[1.0, 0.0], [0.0, 0.5]])
+    P = np.array([[3.0, 0.0], [-2.0, 2.0], [-2.0, -2.0]])
+    with pytest.raises(TypeError):
+        Cell2D(E, P, 8)
+    with pytest.raises(TypeError):
+        SafeReachableSet(E, P, scan_points=96)
+    coarse = SafeReachableSet(E, P, gauss_nodes=3, subintervals=1)
+    fine = SafeReachableSet(E, P, gauss_nodes=24, subintervals=400)
+    assert coarse.area != fine.area
+    assert coarse.area == pytest.approx(fine.area, rel=1e-6)
+
+
+def test_cached_arrays_are_read_only_and_results_fresh():
+    _, _, S = random_bounded_config(np.random.default_rng(301), n_pursuers=5)
+    cell = S.cell
+    for a in cell.arcs:
+        assert not a.flags.writeable
+    F = cell.flux()
+    F[:] = 0.0  # a fresh array: the next call is unaffected
+    assert np.abs(cell.flux()).max() > 0
+    assert not cell.pursuers.flags.writeable
+    assert not S.mesh().vertices.flags.writeable

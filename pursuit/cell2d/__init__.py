@@ -1,0 +1,31 @@
+"""The 2-D uncertainty-aware safe-reachable cell and its area flux.
+
+The cell of an estimate ``E = E(mu, Sigma)`` against pursuers ``p_1..p_N`` is
+
+.. math::  V_E = \\{q \\mid \\operatorname{dist}(q, E) \\le \\min_i |q - p_i|\\}
+
+(paper eq. 3).  :class:`Cell2D` implements :class:`pursuit.cells.Cell`;
+the work is split by idea, each module documenting its own mathematics:
+
+* :mod:`~pursuit.cell2d.boundary`: the boundary of E as one periodic
+  counter-clockwise parameter ``T`` (a smooth ellipse or point, or a
+  segment), with the frames ``a, a', n, n'``;
+* :mod:`~pursuit.cell2d.rays`: the ray lengths ``r_i`` and their inverses
+  ``kappa_i`` of the pursuers along the normal rays ``q = a + r n``;
+* :mod:`~pursuit.cell2d.ownership`: the exact boundedness certificate, the
+  ownership scan and the breakpoints between owners (Hermite guess and
+  safeguarded Newton, sliver detection);
+* :mod:`~pursuit.cell2d.quadrature`: Gauss-Legendre nodes on the pieces,
+  adaptive halving, and the fused first pass that shares the Newton step's
+  evaluation with the nodes (a typical cell costs two boundary evaluations);
+* :mod:`~pursuit.cell2d.integrands`: area (Green's theorem) and the
+  explicit and implicit area fluxes (paper eqs. 6, 8) over those nodes;
+* :mod:`~pursuit.cell2d.cell`: :class:`Cell2D`, composing the above.
+
+All plane vectors are complex numbers internally, to keep the number of
+numpy calls per evaluation small.
+"""
+
+from .cell import Cell2D
+
+__all__ = ["Cell2D"]

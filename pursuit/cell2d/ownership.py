@@ -1,0 +1,290 @@
+"""Which pursuer owns which part of the boundary: the certificate, the scan, exact breakpoints.
+
+Boundedness certificate (:func:`certify`): the cell is bounded iff at
+every sign change of some ``D_i`` another pursuer bounds the ray.  The set
+of unbounded rays is closed; if it is not empty, one of its boundary points
+is an endpoint of some validity interval (or the whole boundary of E is
+uncovered, caught at the junctions), so checking those finitely many
+parameters (closed form, :meth:`Boundary.validity_endpoints`) is an exact
+certificate.
+
+Ownership changes are bracketed by a scan of ``SCAN_POINTS`` parameter
+values (evaluated in the same pass as the certificate, with ``kappa'``),
+started from the root of the cubic Hermite interpolant of the scan
+(:func:`brackets`) and refined by a vectorised, bracket-safeguarded Newton
+iteration on ``kappa_a - kappa_b`` with analytic derivatives
+(:func:`refine_roots`), so every piece is exact up to round-off.  A sliver
+owned by a third pursuer at a root is detected and split off
+(:func:`exact_arcs`).  The period is then cut at the breakpoints and the
+arc junctions into :class:`Arcs`.
+"""
+
+from __future__ import annotations
+
+import bisect
+import functools
+from typing import NamedTuple
+
+import numpy as np
+
+from .rays import Rays
+
+__all__ = ["Arcs", "Brackets", "Scan", "assemble_arcs", "brackets", "certify", "exact_arcs", "no_sliver"]
+
+#: Parameter values of the ownership scan (a piece shorter than the spacing,
+#: ``L / SCAN_POINTS``, with the same owner on both sides could be missed).
+SCAN_POINTS = 96
+#: Relative tolerance (times the configuration's length scale) of the
+#: boundedness certificate: a pursuer bounds a ray when kappa > tol / scale.
+BOUNDED_RTOL = 1e-12
+#: Stop refining a breakpoint when its bracket is this small (parameter units).
+ROOT_XTOL = 1e-14
+#: A Newton step shorter than this ends the iteration (its error is ~ step^2).
+ROOT_STEP_TOL = 1e-6
+_ROOT_MAX_ITER = 60
+#: Rounds of sliver splitting in :func:`exact_arcs`.
+_SLIVER_ROUNDS = 8
+
+
+class Scan(NamedTuple):
+    """The ownership scan: parameters (S,), ``kappa`` and ``kappa'`` of every pursuer (S, N)."""
+
+    T: np.ndarray
+    K: np.ndarray
+    dK: np.ndarray
+
+
+class Brackets(NamedTuple):
+    """Ownership changes of the scan, shape (K,) each.
+
+    ``[lo, hi]`` are neighbouring scan points (periodic), ``x0`` the
+    Hermite starting guesses inside them, ``oa``/``ob`` the owners at
+    ``lo``/``hi``, ``flo``/``fhi`` the values of ``kappa_oa - kappa_ob``
+    there (opposite signs); ``owner0`` owns the first scan point (used when
+    there is no bracket).
+    """
+
+    lo: np.ndarray
+    hi: np.ndarray
+    x0: np.ndarray
+    oa: np.ndarray
+    ob: np.ndarray
+    flo: np.ndarray
+    fhi: np.ndarray
+    owner0: int
+
+
+class Arcs(NamedTuple):
+    """Boundary pieces ``[lo, hi)`` in the parameter ``T`` and the owner of each, (K,) each."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    owner: np.ndarray
+
+
+@functools.lru_cache(maxsize=16)
+def _unit_grid(m: int) -> np.ndarray:
+    """``m`` evenly spaced points ``j / m`` of [0, 1) (read-only; a constant of ``m``)."""
+    x = np.arange(m) / m
+    x.flags.writeable = False
+    return x
+
+
+def certify(rays: Rays, P: np.ndarray, scan_points: int = SCAN_POINTS) -> tuple[bool, Scan]:
+    """The exact boundedness certificate (module doc) and the ownership scan, in one evaluation.
+
+    ``P`` (N, 2) are the pursuers (``rays.pursuers`` as a real array).  A
+    pursuer bounds a ray when ``kappa > BOUNDED_RTOL / scale``, ``scale``
+    the configuration's length scale.
+    """
+    bnd = rays.boundary
+    dP = rays.pursuers - bnd.mu
+    scale = float(np.abs(dP).max()) + bnd.size
+    Tv, own = bnd.validity_endpoints(P, dP)
+    scan_T = _unit_grid(scan_points) * bnd.period
+    junctions = bnd.junctions
+    T = np.concatenate([Tv, junctions, scan_T])
+    # the scan's derivatives give the breakpoints' Hermite starting guesses
+    K, dK = rays.kappa_slope(T)
+    scan = Scan(scan_T, K[-scan_points:], dK[-scan_points:])
+    nv = Tv.size
+    K = K[: nv + junctions.size]
+    K[np.arange(nv), own] = -np.inf  # a pursuer never bounds its own limiting ray
+    return bool(K.max(axis=1).min() > BOUNDED_RTOL / scale), scan
+
+
+def brackets(scan: Scan, period: float) -> Brackets:
+    """Ownership changes of the scan and their Hermite starting guesses."""
+    K, dK = scan.K, scan.dK
+    owner = np.argmax(K, axis=1)
+    nxt = np.concatenate([owner[1:], owner[:1]])  # periodic: the last point's successor is T = 0
+    change = np.flatnonzero(owner != nxt)
+    j = change + 1
+    j[j == owner.size] = 0
+    lo = scan.T[change]
+    hi = lo + period / owner.size
+    oa, ob = owner[change], owner[j]
+    flo = K[change, oa] - K[change, ob]
+    fhi = K[j, oa] - K[j, ob]
+    x0 = hermite_guess(lo, hi, flo, fhi, dK[change, oa] - dK[change, ob], dK[j, oa] - dK[j, ob])
+    return Brackets(lo, hi, x0, oa, ob, flo, fhi, int(owner[0]))
+
+
+def hermite_guess(
+    lo: np.ndarray, hi: np.ndarray, flo: np.ndarray, fhi: np.ndarray, dlo: np.ndarray, dhi: np.ndarray
+) -> np.ndarray:
+    """Root of the cubic Hermite interpolant of ``f`` on each bracket, shape (K,).
+
+    ``f`` and ``f'`` are known at both ends from the scan, so the cubic
+    locates a simple root to ``O(h^4)`` (``h`` the scan spacing) and one
+    Newton step on the true ``f`` usually meets ``ROOT_STEP_TOL``.  Plain
+    floats: there are only about as many brackets as pursuers, and the
+    guess needs no accuracy guarantee (:func:`refine_roots` is safeguarded).
+    """
+    out = []
+    for a, b, y0, y1, g0, g1 in zip(
+        lo.tolist(), hi.tolist(), flo.tolist(), fhi.tolist(), dlo.tolist(), dhi.tolist()
+    ):
+        h = b - a
+        d0, d1 = g0 * h, g1 * h
+        # H(s) = y0 + d0 s + c2 s^2 + c3 s^3 on s in [0, 1]
+        c2 = 3.0 * (y1 - y0) - 2.0 * d0 - d1
+        c3 = 2.0 * (y0 - y1) + d0 + d1
+        s = y0 / (y0 - y1) if y0 != y1 else 0.5  # the secant root
+        for _ in range(4):
+            dH = (3.0 * c3 * s + 2.0 * c2) * s + d0
+            if dH == 0.0:
+                break
+            step = (((c3 * s + c2) * s + d0) * s + y0) / dH
+            s -= step
+            if not 0.0 < s < 1.0:
+                s = y0 / (y0 - y1) if y0 != y1 else 0.5
+                break
+            if abs(step) <= 1e-12:
+                break
+        out.append(a + s * h)
+    return np.array(out)
+
+
+def refine_roots(rays: Rays, br: Brackets) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Roots of ``f = kappa_oa - kappa_ob`` bracketed in ``[lo, hi]`` of ``br``, shape (K,).
+
+    Newton's method with the analytic ``df/dT`` from the guesses ``br.x0``
+    (the midpoint where a guess is outside its bracket), safeguarded by
+    bisection (vectorised over all brackets).
+
+    Returns
+    -------
+    root : ndarray, shape (K,)
+    x_last, K_last : ndarray, shapes (K,) and (K, N)
+        The last point evaluated (within ``ROOT_STEP_TOL`` of the root
+        unless the bracket collapsed) and every pursuer's ``kappa`` there,
+        for the sliver check without another evaluation.
+    """
+    lo, hi, ia, ib, flo = br.lo, br.hi, br.oa, br.ob, br.flo
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = np.where((br.x0 > lo) & (br.x0 < hi), br.x0, 0.5 * (lo + hi))  # NaN fails the test
+        pos = flo > 0.0
+        idx = np.arange(x.size)
+        for _ in range(_ROOT_MAX_ITER):
+            K, dK = rays.kappa_slope(x)
+            f = K[idx, ia] - K[idx, ib]
+            # keep the sign change inside [lo, hi]
+            same = (f > 0.0) == pos
+            lo = np.where(same, x, lo)
+            hi = np.where(same, hi, x)
+            new = x - f / (dK[idx, ia] - dK[idx, ib])
+            out = ~((new >= lo) & (new <= hi))
+            new = np.where(out, 0.5 * (lo + hi), new)
+            # quadratic convergence: after a Newton step of size h the error is ~h^2
+            done = (np.abs(new - x) <= ROOT_STEP_TOL) & ~out | (hi - lo <= ROOT_XTOL) | (f == 0.0)
+            if done.all():
+                return new, x, K
+            x = new
+    return x, x, rays.kappa(x)
+
+
+def no_sliver(Kx: np.ndarray, oa: np.ndarray, ob: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """True where no third pursuer beats both ``oa`` and ``ob`` in ``Kx`` (K, N), and the winner.
+
+    ``Kx`` is evaluated near (within ``ROOT_STEP_TOL`` of) the root, so
+    the better of ``oa`` and ``ob`` is the reference, not ``oa``.
+    """
+    best = np.argmax(Kx, axis=1)
+    idx = np.arange(best.size)
+    kab = np.maximum(Kx[idx, oa], Kx[idx, ob])
+    return Kx[idx, best] <= kab + 1e-12 * np.abs(kab), best
+
+
+def assemble_arcs(
+    roots: np.ndarray, right: np.ndarray, owner0: int, period: float, junctions: np.ndarray
+) -> Arcs:
+    """Arcs from breakpoints ``roots`` and the owners right of them.
+
+    The period is cut at the breakpoints and the arc junctions; a piece's
+    owner is the right owner of the last breakpoint at or before its
+    start (cyclically).  Plain Python: about as many breakpoints as pursuers.
+    """
+    per = period
+    pairs = sorted(zip(np.mod(roots, per).tolist(), right.tolist()))
+    if not pairs:  # one owner all round (possible only in exotic cases)
+        pairs = [(0.0, owner0)]
+    rts = [t for t, _ in pairs]
+    cuts = sorted(set(rts).union(junctions.tolist()))
+    ends = [*cuts[1:], cuts[0] + per]
+    keep = [i for i in range(len(cuts)) if ends[i] > cuts[i]]
+    return Arcs(
+        np.array([cuts[i] for i in keep]),
+        np.array([ends[i] for i in keep]),
+        # bisect_right - 1 == -1 wraps to the last breakpoint
+        np.array([pairs[bisect.bisect_right(rts, cuts[i]) - 1][1] for i in keep], dtype=int),
+    )
+
+
+def exact_arcs(rays: Rays, br: Brackets) -> Arcs:
+    """Arcs covering one period with breakpoints refined to round-off, split at junctions.
+
+    If a third pursuer beats both owners near a root it owns a sliver: the
+    bracket is split there into one for (left owner, third) and one for
+    (third, right owner), and those are refined in the next round.
+    """
+    roots, right = [np.empty(0)], [np.empty(0, dtype=int)]
+    for _ in range(_SLIVER_ROUNDS):
+        if br.lo.size == 0:
+            break
+        x, xs, Kx = refine_roots(rays, br)
+        ok, best = no_sliver(Kx, br.oa, br.ob)
+        if ok.all():
+            roots.append(x)
+            right.append(br.ob)
+            break
+        roots.append(x[ok])
+        right.append(br.ob[ok])
+        br = _split_at_slivers(rays, br, ~ok, best, xs, Kx)
+    bnd = rays.boundary
+    return assemble_arcs(np.concatenate(roots), np.concatenate(right), br.owner0, bnd.period, bnd.junctions)
+
+
+def _split_at_slivers(
+    rays: Rays, br: Brackets, bad: np.ndarray, best: np.ndarray, xs: np.ndarray, Kx: np.ndarray
+) -> Brackets:
+    """Brackets ``[lo, xs]`` for ``(a, c)`` and ``[xs, hi]`` for ``(c, b)`` where ``c`` beats both at ``xs``.
+
+    Their starting guesses are the secant roots.
+    """
+    c = best[bad]
+    xs = xs[bad]
+    lo, hi, oa, ob = (
+        np.concatenate([br.lo[bad], xs]),
+        np.concatenate([xs, br.hi[bad]]),
+        np.concatenate([br.oa[bad], c]),
+        np.concatenate([c, br.ob[bad]]),
+    )
+    Ke = rays.kappa(np.concatenate([lo[: c.size], hi[c.size :]]))
+    fx = Kx[bad, oa[: c.size]] - Kx[bad, c]  # < 0
+    j = np.arange(c.size)
+    flo = np.concatenate([Ke[j, oa[: c.size]] - Ke[j, c], Kx[bad, c] - Kx[bad, ob[c.size :]]])
+    fhi = np.concatenate([fx, Ke[j + c.size, c] - Ke[j + c.size, ob[c.size :]]])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x0 = lo - flo * (hi - lo) / (fhi - flo)
+    return Brackets(lo, hi, x0, oa, ob, flo, fhi, br.owner0)

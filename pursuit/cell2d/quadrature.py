@@ -1,0 +1,282 @@
+"""Quadrature nodes on the cell boundary: Gauss-Legendre, adaptive halving, the fused first pass.
+
+Each piece (arc of one owner) is split into sub-intervals no longer than
+``L / MIN_SUBINTERVALS`` (``L`` the parameter period) and integrated by
+Gauss-Legendre with ``GAUSS_NODES`` nodes (:func:`initial_nodes`);
+sub-intervals whose Legendre tail is large (sharp peaks of ``r`` in
+nearly unbounded cells) are halved adaptively (:func:`refined`).
+
+When the area or flux is asked for before the pieces (the simulation's
+path), the one Newton step the Hermite guesses of the breakpoints need
+shares its evaluation with the quadrature nodes, which are then corrected
+to first order in the step (:func:`fused_nodes`); so a typical cell costs
+two boundary evaluations (the certificate's scan and this one).
+
+At every node the geometry of the cell boundary is evaluated once
+(:class:`Nodes`): ``q = a + r n`` with ``r = |d|^2 / (2 D)``, ``d = p - a``,
+``D = d^T n``, its derivative ``q' = a' + r' n + r n'`` with
+``r' = (-d^T a' - r D') / D``, and the Green integrand ``(q - mu) x q'``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+import sys
+import warnings
+from typing import NamedTuple
+
+import numpy as np
+
+from ..errors import QuadratureWarning
+from .boundary import Frames
+from .ownership import ROOT_STEP_TOL, Arcs, Brackets, assemble_arcs, no_sliver
+from .rays import Rays
+
+__all__ = ["GAUSS_NODES", "MIN_SUBINTERVALS", "Nodes", "Start", "fused_nodes", "initial_nodes", "refined"]
+
+#: Gauss-Legendre nodes per sub-interval.
+GAUSS_NODES = 8
+#: Each piece is split so that no sub-interval is longer than L / MIN_SUBINTERVALS.
+MIN_SUBINTERVALS = 12
+#: Threshold on the (very conservative) Legendre-tail error estimate of a sub-interval,
+#: relative to the area; observed errors are ~1e-10 at the default.
+QUAD_RTOL = 1e-3
+_MAX_REFINE = 30
+
+#: The directory of the :mod:`pursuit` package (warnings point outside it).
+_PACKAGE_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__))) + os.sep
+
+
+@functools.lru_cache(maxsize=16)
+def _legendre_tail(m: int) -> np.ndarray:
+    """Rows mapping values at ``m`` Gauss nodes to Legendre coefficients 0, m-2, m-1: (3, m)."""
+    x, w = np.polynomial.legendre.leggauss(m)
+    rows = []
+    for k in (0, m - 2, m - 1):
+        Pk = np.polynomial.legendre.Legendre.basis(k)(x)
+        rows.append((2 * k + 1) / 2 * w * Pk)
+    return np.array(rows)
+
+
+@functools.lru_cache(maxsize=16)
+def _gauss01(m: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes and weights of order ``m`` mapped to [0, 1]."""
+    x, w = np.polynomial.legendre.leggauss(m)
+    return 0.5 * (x + 1.0), 0.5 * w
+
+
+class Nodes(NamedTuple):
+    """Quadrature nodes and the cell-boundary geometry there, flat arrays (m,).
+
+    ``W`` weights (parameter units), ``owner`` the pursuer owning each node,
+    ``a, da, n, dn`` the frames of E (complex), ``p`` the owner's position,
+    ``D = (p - a)^T n``, ``r`` the ray length, ``q``, ``dq`` the boundary
+    point and ``dq/dT`` (complex), ``green = (q - mu) x q'``.
+    """
+
+    W: np.ndarray
+    owner: np.ndarray
+    a: np.ndarray
+    da: np.ndarray
+    n: np.ndarray
+    dn: np.ndarray
+    p: np.ndarray
+    D: np.ndarray
+    r: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    green: np.ndarray
+
+
+class Subintervals(NamedTuple):
+    """Sub-intervals ``[lo, lo + width]`` of the pieces and their owners, (S,) each."""
+
+    lo: np.ndarray
+    width: np.ndarray
+    owner: np.ndarray
+
+
+class Start(NamedTuple):
+    """First quadrature pass: its nodes, of which the first ``n_gauss`` are Gauss nodes of ``sub``.
+
+    ``arcs`` are the pieces the nodes were laid out on.
+    """
+
+    nodes: Nodes
+    n_gauss: int
+    sub: Subintervals
+    arcs: Arcs
+
+
+def split_arcs(arcs: Arcs, period: float, subintervals: int) -> Subintervals:
+    """Split the pieces into sub-intervals of at most ``period / subintervals``.
+
+    Plain Python: a few pieces, a dozen or two sub-intervals.
+    """
+    hmax = period / subintervals
+    sub_lo: list[float] = []
+    width: list[float] = []
+    sub_owner: list[int] = []
+    for start, stop, o in zip(arcs.lo.tolist(), arcs.hi.tolist(), arcs.owner.tolist()):
+        m = max(math.ceil((stop - start) / hmax), 1)
+        w = (stop - start) / m
+        sub_lo += [start + j * w for j in range(m)]
+        width += [w] * m
+        sub_owner += [o] * m
+    return Subintervals(np.array(sub_lo), np.array(width), np.array(sub_owner, dtype=int))
+
+
+def eval_nodes(
+    rays: Rays,
+    sub: Subintervals,
+    gauss: int,
+    extra_T: np.ndarray | None = None,
+    extra_owner: np.ndarray | None = None,
+) -> Nodes:
+    """The geometry at the ``gauss`` Gauss nodes of every sub-interval (module doc).
+
+    ``extra_T``, ``extra_owner`` (e,): further points evaluated in the same
+    pass, appended after the Gauss nodes with zero weight.
+    """
+    x01, w01 = _gauss01(gauss)
+    T = (sub.lo[:, None] + x01 * sub.width[:, None]).ravel()
+    W = (w01 * sub.width[:, None]).ravel()
+    owner = sub.owner.repeat(gauss)
+    if extra_T is not None and extra_owner is not None:
+        T = np.concatenate([T, extra_T])
+        W = np.concatenate([W, np.zeros(extra_T.size)])
+        owner = np.concatenate([owner, extra_owner])
+    a, da, n, dn = rays.boundary.frames(T)
+    p = rays.pursuers[owner]
+    dc = np.conj(p - a)
+    D = (dc * n).real
+    r = (dc * (p - a)).real / (2.0 * D)
+    # r = |d|^2 / (2 D), d = p - a: r' = (-d^T a' - r D') / D
+    dr = -((dc * da).real + r * (dc * dn).real) / D
+    q = a + r * n
+    dq = da + dr * n + r * dn
+    green = (np.conj(q - rays.boundary.mu) * dq).imag
+    return Nodes(W, owner, a, da, n, dn, p, D, r, q, dq, green)
+
+
+def initial_nodes(rays: Rays, arcs: Arcs, gauss: int, subintervals: int) -> Start:
+    """Gauss nodes on the given pieces (no correction nodes)."""
+    sub = split_arcs(arcs, rays.boundary.period, subintervals)
+    nodes = eval_nodes(rays, sub, gauss)
+    return Start(nodes, nodes.W.size, sub, arcs)
+
+
+def fused_nodes(rays: Rays, br: Brackets, gauss: int, subintervals: int) -> Start | None:
+    """Breakpoints and quadrature nodes from one evaluation (smooth arc only), or None.
+
+    The quadrature nodes are laid out with the Hermite guesses ``x0`` as
+    breakpoints, and the same evaluation also gives ``kappa`` at ``x0``,
+    hence one Newton step ``delta``.  When every step meets
+    ``ROOT_STEP_TOL`` (so ``x0 + delta`` is the root up to ``~delta^2``)
+    and no third pursuer beats the pair at ``x0`` (the sliver check of
+    :func:`pursuit.cell2d.ownership.exact_arcs`), the roots are
+    ``x0 + delta`` and the quadrature is corrected to first order: the
+    integral over ``[x0, x0 + delta]`` belongs to the left owner ``a``, not
+    the right owner ``b``, which adds ``delta (g_a(x0) - g_b(x0))`` to any
+    integrand ``g``, i.e. two extra nodes with weights ``+-delta``.  The
+    remaining error is ``O(delta^2)``, as for the Newton root itself.
+    Otherwise returns None and the caller refines the roots in full.  Needs
+    a smooth periodic arc (``T = 0`` is no kink): full-rank or zero ``Sigma``.
+
+    Returns the :class:`Start` whose nodes are the Gauss nodes followed by
+    the ``2K`` correction nodes (their weights set), and whose ``arcs`` have
+    the corrected breakpoints ``x0 + delta``.
+    """
+    bnd = rays.boundary
+    lo, hi, x0, oa, ob, _, _, owner0 = br
+    if not bnd.smooth or lo.size == 0:
+        return None
+    arcs0 = assemble_arcs(x0, ob, owner0, bnd.period, bnd.junctions)
+    sub = split_arcs(arcs0, bnd.period, subintervals)
+    nd = eval_nodes(rays, sub, gauss, extra_T=np.concatenate([x0, x0]), extra_owner=np.concatenate([oa, ob]))
+    nb = x0.size
+    M = nd.W.size - 2 * nb
+    # kappa of every pursuer at x0, from the frames already evaluated
+    at_x0 = slice(M, M + nb)
+    Kx, dKx = rays.kappa_slope_at(Frames(nd.a[at_x0], nd.da[at_x0], nd.n[at_x0], nd.dn[at_x0]))
+    idx = np.arange(nb)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        delta = -(Kx[idx, oa] - Kx[idx, ob]) / (dKx[idx, oa] - dKx[idx, ob])
+    x1 = x0 + delta
+    ok = bool(
+        (np.abs(delta) <= ROOT_STEP_TOL).all()  # False for NaN
+        and ((x1 >= lo) & (x1 <= hi)).all()
+        and no_sliver(Kx, oa, ob)[0].all()
+    )
+    if not ok:
+        return None
+    arcs = assemble_arcs(x1, ob, owner0, bnd.period, bnd.junctions)
+    # the same owners in the same order: x0 -> x1 moved no breakpoint past another
+    if arcs.owner.tolist() != arcs0.owner.tolist():
+        return None
+    nd.W[M : M + nb] = delta
+    nd.W[M + nb :] = -delta
+    return Start(nd, M, sub, arcs)
+
+
+def _needs_halving(green: np.ndarray, gauss: int, thresh: float) -> np.ndarray:
+    """Sub-intervals (rows of ``green``, (S, gauss)) whose Legendre-tail error estimate is too large.
+
+    Legendre coefficients decay like ``c_k ~ c_0 rho^k`` and the Gauss rule
+    is exact to degree ``2G - 1``, so its error is ``~ c_0 rho^(2G) ~
+    c_tail^2 / c_0`` (times the width, which cancels against the
+    threshold's).
+    """
+    f = green.reshape(-1, gauss)
+    coef = np.abs(f @ _legendre_tail(gauss).T)
+    c_tail = np.maximum(coef[:, 1], coef[:, 2])
+    c0 = np.maximum(np.maximum(coef[:, 0], np.abs(f).sum(axis=1) * (1.0 / gauss)), 1e-300)
+    return c_tail * c_tail > thresh * c0
+
+
+def refined(rays: Rays, start: Start, gauss: int) -> Nodes:
+    """The nodes of ``start`` with every inaccurate sub-interval halved, recursively.
+
+    A sub-interval whose Green integrand has Legendre tail coefficients
+    above ``QUAD_RTOL`` (relative to the area) is halved, up to
+    ``_MAX_REFINE`` times; this resolves the sharp peaks of ``r`` in nearly
+    unbounded cells without cost in the common case.  Issues a
+    :class:`pursuit.errors.QuadratureWarning` if that is not enough.
+    """
+    todo, n_gauss, (sub_lo, width, sub_owner), _ = start
+    done = []
+    # (tail error of a sub-interval) > QUAD_RTOL * area * width / period
+    thresh = QUAD_RTOL * abs(0.5 * np.dot(todo.W, todo.green)) / rays.boundary.period
+    for level in range(_MAX_REFINE + 1):
+        bad = _needs_halving(todo.green[:n_gauss], gauss, thresh)
+        if level == _MAX_REFINE or not bad.any():
+            if bad.any():
+                _warn_outside_package(
+                    f"2-D cell quadrature did not reach its accuracy after {_MAX_REFINE} halvings "
+                    "(a nearly unbounded cell); area and flux may be inaccurate"
+                )
+            done.append(todo)
+            break
+        # keep the good sub-intervals (and any nodes after the Gauss nodes)
+        keep = np.ones(todo.W.size, dtype=bool)
+        keep[:n_gauss] = np.repeat(~bad, gauss)
+        done.append(Nodes(*(val[keep] for val in todo)))
+        half = 0.5 * width[bad]
+        sub_lo = np.concatenate([sub_lo[bad], sub_lo[bad] + half])
+        width = np.concatenate([half, half])
+        sub_owner = np.concatenate([sub_owner[bad], sub_owner[bad]])
+        todo = eval_nodes(rays, Subintervals(sub_lo, width, sub_owner), gauss)
+        n_gauss = todo.W.size
+    return done[0] if len(done) == 1 else Nodes(*(np.concatenate(col) for col in zip(*done)))
+
+
+def _warn_outside_package(message: str) -> None:
+    """A :class:`QuadratureWarning` attributed to the first caller outside :mod:`pursuit`."""
+    level = 2  # stacklevel 2 is our caller
+    frame = sys._getframe(1)
+    while frame.f_back is not None and frame.f_code.co_filename.startswith(_PACKAGE_DIR):
+        frame = frame.f_back
+        level += 1
+    warnings.warn(message, QuadratureWarning, stacklevel=level)
