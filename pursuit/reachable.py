@@ -20,6 +20,8 @@ import numpy as np
 
 from setmem import Ellipsoid
 
+from .cell2d import Cell2D
+from .cell3d import Cell3D
 from .cells import BoundaryMesh, BoundaryPiece, Cell, FluxMethod
 from .errors import InvalidConfigurationError, UnboundedCellError
 
@@ -107,14 +109,7 @@ class SafeReachableSet:
         self._estimate = estimate
         self._pursuers = P
         self._cell: Cell
-        if estimate.dim == 2:
-            from .cell2d import Cell2D
-
-            self._cell = Cell2D(estimate, P, **accuracy)
-        else:
-            from .cell3d import Cell3D  # imported lazily: the 3-D code is optional
-
-            self._cell = Cell3D(estimate, P, **accuracy)
+        self._cell = (Cell2D if estimate.dim == 2 else Cell3D)(estimate, P, **accuracy)
 
     # ------------------------------------------------------------------
     @property
@@ -231,7 +226,7 @@ class SafeReachableSet:
         return self._cell.pieces(n)
 
     def plot(self, ax: Any = None, velocities: np.ndarray | None = None) -> Any:
-        """Draw the set (see :func:`pursuit.plot.plot_cell`, needs matplotlib); returns the axes."""
+        """Draw the set (:func:`pursuit.plot.plot_cell`; the plotting layer is imported here, lazily)."""
         from .plot import plot_cell
 
         return plot_cell(self, ax=ax, velocities=velocities)
