@@ -91,13 +91,21 @@ def operations(d, rng):
         ("closest_point socp 1 point", lambda: E1.closest_point(q1, method="socp"), 1),
     ]
     for method in ("trace", "volume", "sdp"):
+        f = SetMembershipFilter(E1, method=method)  # owns its SDPs: built in the warm-up, then re-solved
 
-        def step(method=method):
-            f = SetMembershipFilter(E1, method=method)
+        def step(f=f):
+            f.estimate = E1
             f.predict(W)
             f.update(meas.y, meas.noise, meas.C)
 
         ops.append((f"filter step (predict+update) {method}", step, 1))
+    fused = SetMembershipFilter(E1, method="fused")
+
+    def fused_step():
+        fused.estimate = E1
+        fused.predict_update(W, meas)
+
+    ops.append(("filter step (predict_update) fused", fused_step, 1))
     return ops
 
 

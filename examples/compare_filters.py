@@ -7,7 +7,8 @@ case for a set-membership filter).  Every method filters the *same* truth and
 measurements:
 
 - ``sdp``: predict (SDP Minkowski sum) then update (SDP intersection);
-- ``fused sdp``: one SDP for ``(E + W) ∩ M`` (``setmem.predict_update``);
+- ``fused sdp``: one SDP for ``(E + W) ∩ M`` (a filter with ``method="fused"``
+  stepped by ``predict_update``; ``setmem.predict_update`` is the pure twin);
 - ``volume`` / ``trace``: the closed-form families, determinant- and
   trace-optimal.
 
@@ -32,7 +33,8 @@ import numpy as np
 
 from setmem import Ellipsoid, Measurement, SetMembershipFilter
 
-METHODS = ("sdp", "fused sdp", "volume", "trace")
+#: table label -> the filter's method
+METHODS = {"sdp": "sdp", "fused sdp": "fused", "volume": "volume", "trace": "trace"}
 
 
 def simulate(dim, steps, rng, speed=1.0):
@@ -55,13 +57,13 @@ def simulate(dim, steps, rng, speed=1.0):
     return prior, disturbance, noise, truth, truth[1:] + v
 
 
-def run(method, prior, disturbance, noise, truth, ys):
+def run(label, prior, disturbance, noise, truth, ys):
     """Filter one problem with one method; returns volumes, violations and step times."""
-    f = SetMembershipFilter(prior, method="sdp" if method == "fused sdp" else method)
+    f = SetMembershipFilter(prior, method=METHODS[label])
     volumes, times, violations = [], [], 0
     for k, y in enumerate(ys):
         t0 = time.perf_counter()
-        if method == "fused sdp":
+        if f.method == "fused":
             f.predict_update(disturbance, Measurement(y, noise))
         else:
             f.predict(disturbance)

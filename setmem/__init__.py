@@ -1,34 +1,45 @@
-"""Guaranteed (set-membership) estimation with ellipsoids."""
+"""Guaranteed (set-membership) estimation with ellipsoids.
 
-from .ellipsoid import Ellipsoid, rank_tolerance
+The public API: the :class:`Ellipsoid` value object; the outer bounds
+:func:`minkowski_sum`, :func:`intersection` and the filter steps
+:func:`predict`, :func:`update`, :func:`predict_update` (with
+:class:`Measurement`); the :class:`SetMembershipFilter`; the method names
+:data:`METHODS` / :data:`STEP_METHODS`; the owner of re-solved SDPs,
+:class:`SDPProblems`; the errors; and two numerical helpers shared with
+:mod:`pursuit`, :func:`rank_tolerance` and :func:`secular_multiplier`.
+"""
+
+from ._tolerances import rank_tolerance
+from ._validation import METHODS, STEP_METHODS
+from .ellipsoid import Ellipsoid
 from .errors import (
     EmptyIntersectionError,
     InconsistentMeasurementError,
     SetMembershipError,
     SolverFallbackWarning,
 )
+from .filter import SetMembershipFilter
+from .measurements import Measurement
+from .operations import intersection, minkowski_sum, predict, predict_update, update
+from .projection import secular_multiplier
+from .sdp import SDPProblems
 
 __all__ = [
+    "METHODS",
+    "STEP_METHODS",
     "Ellipsoid",
     "EmptyIntersectionError",
     "InconsistentMeasurementError",
+    "Measurement",
+    "SDPProblems",
     "SetMembershipError",
+    "SetMembershipFilter",
     "SolverFallbackWarning",
+    "intersection",
+    "minkowski_sum",
+    "predict",
+    "predict_update",
+    "rank_tolerance",
+    "secular_multiplier",
+    "update",
 ]
-
-from .outer import (
-    METHODS,
-    Measurement,
-    intersection,
-    minkowski_sum,
-    predict,
-    predict_update,
-    update,
-)
-
-__all__ += ["METHODS", "Measurement", "intersection", "minkowski_sum", "predict", "predict_update", "update"]
-
-from .filter import SetMembershipFilter  # noqa: E402
-from .projection import secular_multiplier  # noqa: E402
-
-__all__ += ["SetMembershipFilter", "rank_tolerance", "secular_multiplier"]

@@ -29,24 +29,38 @@ scans).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+
 import numpy as np
 
-from .ellipsoid import Ellipsoid, guarded, rank_tolerance
+from ._guard import guarded
+from ._tolerances import (
+    AFFINE_RTOL,
+    EPS,
+    K_ROUNDING,
+    POINT_MEMBERSHIP_TOL,
+    STRIP_LAMBDA_GAP,
+    rank_tolerance,
+)
+from ._validation import FloatArray, check_method
+from .constraints import AffineEquality, Constraint
+from .ellipsoid import Ellipsoid
 from .errors import EmptyIntersectionError
-from .quadric import Constraint
 
-__all__ = ["CRITERIA", "intersection_pair", "minkowski_pair", "restrict_to_affine"]
+__all__ = ["CRITERIA", "intersection_pair", "minkowski_pair", "minkowski_parameter", "restrict_to_affine"]
 
+#: Parameter choices of the closed-form families: determinant- or trace-optimal.
 CRITERIA = ("volume", "trace")
-_EPS = np.finfo(float).eps
 _ZOOM_POINTS = 129
 _ZOOM_ROUNDS = 3
 #: a shape is used to whiten the other when its eigenvalue ratio exceeds this
 _WHITEN_RCOND = 1e-12
 _UNIT_GRID = np.linspace(0.0, 1.0, _ZOOM_POINTS)
+_UNIT_GRID.flags.writeable = False
 
 
-def _zoom_minimize(fun, lo, hi):
+def _zoom_minimize(fun: Callable[[FloatArray], FloatArray], lo: float, hi: float) -> tuple[float, float]:
     """Minimise a unimodal ``fun`` (vectorised over a grid) on ``[lo, hi]``.
 
     Each round evaluates ``_ZOOM_POINTS`` points and keeps the two cells
@@ -65,16 +79,11 @@ def _zoom_minimize(fun, lo, hi):
     return best_x, best_v
 
 
-def _check_criterion(criterion):
-    if criterion not in CRITERIA:
-        raise ValueError(f"criterion must be one of {CRITERIA}, got {criterion!r}")
-
-
 # ----------------------------------------------------------------------------
 # Minkowski sum
-def minkowski_parameter(Q1, Q2, criterion="volume"):
+def minkowski_parameter(Q1: FloatArray, Q2: FloatArray, criterion: str = "volume") -> float:
     """Optimal ``p`` of the family ``(1+1/p) Q1 + (1+p) Q2`` (both shapes non-zero)."""
-    _check_criterion(criterion)
+    check_method(criterion, CRITERIA, "criterion")
     t1, t2 = float(np.trace(Q1)), float(np.trace(Q2))
     p_trace = np.sqrt(t1 / t2)
     if criterion == "trace":
@@ -94,7 +103,7 @@ def minkowski_parameter(Q1, Q2, criterion="volume"):
     lo = np.log(np.sqrt(max(float(lam[0]), 1e-18 * lam_max))) - 0.1
     hi = np.log(np.sqrt(lam_max)) + 0.1
 
-    def logdet(logp):
+    def logdet(logp: FloatArray) -> FloatArray:
         p = np.exp(logp)[:, None]
         return np.sum(np.log(lam + p), axis=1) + n * (np.log1p(p[:, 0]) - logp)
 
@@ -102,16 +111,16 @@ def minkowski_parameter(Q1, Q2, criterion="volume"):
     return float(np.exp(-logp if swapped else logp))
 
 
-def _generalised_eigenvalues(Q1, w2, V2):
+def _generalised_eigenvalues(Q1: FloatArray, w2: FloatArray, V2: FloatArray) -> FloatArray:
     """Eigenvalues of ``Q2^{-1/2} Q1 Q2^{-1/2}`` (ascending, clipped at 0)."""
     W = V2 / np.sqrt(w2)
     return np.maximum(np.linalg.eigvalsh(W.T @ Q1 @ W), 0.0)
 
 
-def _minkowski_singular(Q1, Q2, p_trace):
+def _minkowski_singular(Q1: FloatArray, Q2: FloatArray, p_trace: float) -> float:
     """Both shapes singular: minimise ``log det Q(p)`` directly (stacked slogdet)."""
 
-    def logdet(logp):
+    def logdet(logp: FloatArray) -> FloatArray:
         p = np.exp(logp)[:, None, None]
         sign, val = np.linalg.slogdet((1.0 + 1.0 / p) * Q1 + (1.0 + p) * Q2)
         return np.where(sign > 0, val, np.inf)
@@ -121,7 +130,7 @@ def _minkowski_singular(Q1, Q2, p_trace):
     return float(np.exp(logp)) if np.isfinite(v) else p_trace  # flat sum: volume is 0 for all p
 
 
-def minkowski_pair(E1, E2, criterion="volume"):
+def minkowski_pair(E1: Ellipsoid, E2: Ellipsoid, criterion: str = "volume") -> Ellipsoid:
     """Outer ellipsoid of ``E1 + E2`` from the closed-form family (see module doc)."""
     c = E1.center + E2.center
     Q1, Q2 = E1.shape, E2.shape
@@ -132,14 +141,79 @@ def minkowski_pair(E1, E2, criterion="volume"):
         return Ellipsoid._trusted(c, Q2)
     p = (t1 / t2) ** 0.5 if criterion == "trace" else minkowski_parameter(Q1, Q2, criterion)
     a, b = 1.0 + 1.0 / p, 1.0 + p
-    cs = max(map(abs, E1._center.tolist() + E2._center.tolist()))  # plain floats: faster for d <= 3
+    cs = max(map(abs, E1.center.tolist() + E2.center.tolist()))  # plain floats: faster for d <= 3
     # a Q1 + b Q2 is exactly symmetric (entrywise operations on symmetric matrices)
     return guarded(c, a * Q1 + b * Q2, trace=a * t1 + b * t2, fresh=True, center_scale=cs, symmetric=True)
 
 
 # ----------------------------------------------------------------------------
 # Intersection
-def intersection_pair(E, other, criterion="volume"):
+@dataclass(frozen=True)
+class _Pencil:
+    """The Fogel-Huang family of ``E ∩ other`` in the base frame ``x = c + M u'`` (:func:`intersection_pair`).
+
+    With ``x_j = 1 + lambda (gam_j - 1)`` the family member for ``lambda`` has
+    centre ``-lambda sg_j / x_j``, shape ``k diag(1/x)`` and
+    ``k = 1 - lambda h_perp2 - lambda (1 - lambda) sum_j g2_j / x_j``.
+    """
+
+    r: int
+    gm1: FloatArray  # gam - 1, gam = S^2 padded to r
+    g2: FloatArray
+    sg: FloatArray
+    h_perp2: float
+    M: FloatArray  # x = c + M u'
+    lam_hi: float
+
+    @classmethod
+    def of(cls, L: FloatArray, cu: Constraint) -> _Pencil:
+        """The pencil of the base frame ``L`` and the pulled-back constraint ``|H_u u + h_u| <= 1``."""
+        r = L.shape[1]
+        U, S, Vt = np.linalg.svd(cu.H, full_matrices=True)
+        g_all = U.T @ cu.h
+        p = min(len(S), r)
+        gam = np.zeros(r)
+        gam[:p] = S[:p] ** 2
+        g = np.zeros(r)
+        g[:p] = g_all[:p]
+        sg = np.zeros(r)
+        sg[:p] = S[:p] * g[:p]
+        # X(1) = diag(gam) is singular for a strip: stay just inside lambda < 1 then
+        lam_hi = 1.0 if gam.min() > 0 else 1.0 - STRIP_LAMBDA_GAP
+        h_perp2 = float(g_all[p:] @ g_all[p:])
+        return cls(r, gam - 1.0, g**2, sg, h_perp2, L @ Vt.T, lam_hi)
+
+    def objective(self, criterion: str, seen_negative: list[float]) -> Callable[[FloatArray], FloatArray]:
+        """``log volume`` or ``log trace`` of the members (vectorised over ``lambda``); ``k < 0`` noted."""
+        r, gm1, g2, h_perp2 = self.r, self.gm1, self.g2, self.h_perp2
+        omega = (self.M**2).sum(axis=0) if criterion == "trace" else None  # |L V e_j|^2
+
+        def objective(lams: FloatArray) -> FloatArray:
+            x = 1.0 + lams[:, None] * gm1  # eigenvalues of X(lambda) > 0, shape (m, r)
+            k = 1.0 - lams * (h_perp2 + (1.0 - lams) * (g2 / x).sum(axis=1))
+            k_min = k.min()
+            if k_min < 0:
+                seen_negative.append(float(k_min))
+            logk = np.log(np.where(k > 0, k, np.inf))  # k <= 0: not an ellipsoid, +inf
+            if omega is None:
+                return r * logk - np.log(x.prod(axis=1))
+            return logk + np.log((omega / x).sum(axis=1))
+
+        return objective
+
+    def member(self, lam: float) -> tuple[FloatArray, FloatArray]:
+        """``(M u_c, shape)`` of the member ``lambda``, ``k`` inflated by its rounding bound."""
+        x = 1.0 + lam * self.gm1
+        s = float(np.sum(self.g2 / x))
+        k = 1.0 - lam * self.h_perp2 - lam * (1.0 - lam) * s
+        # inflate k by a bound on its rounding error so the guarantee holds in floating point
+        k += K_ROUNDING * EPS * (1.0 + lam * self.h_perp2 + lam * s)
+        uc = -lam * self.sg / x
+        M = self.M
+        return M @ uc, (M * (k / x)) @ M.T
+
+
+def intersection_pair(E: Ellipsoid, other: Ellipsoid | Constraint, criterion: str = "volume") -> Ellipsoid:
     r"""Outer ellipsoid of ``E ∩ other`` from the Fogel-Huang family.
 
     Parameters
@@ -147,7 +221,7 @@ def intersection_pair(E, other, criterion="volume"):
     E : Ellipsoid
         Base set (bounded; may be flat).
     other : Ellipsoid or Constraint
-        Second set; a :class:`~setmem.quadric.Constraint` may be unbounded (a strip).
+        Second set; a :class:`~setmem.constraints.Constraint` may be unbounded (a strip).
     criterion : {"volume", "trace"}
 
     Raises
@@ -168,70 +242,31 @@ def intersection_pair(E, other, criterion="volume"):
     rank of ``H_u``).  Working with the SVD of the factor rather than the
     quadratic form keeps thin sets accurate.
     """
-    _check_criterion(criterion)
+    check_method(criterion, CRITERIA, "criterion")
     con = other if isinstance(other, Constraint) else Constraint.from_ellipsoid(other)
     L = E.outer_frame()  # x = c + L u, u in the unit ball of R^r
-    r = L.shape[1]
-    if r == 0:  # the base is a point: it is its own intersection, if it is in
+    if L.shape[1] == 0:  # the base is a point: it is its own intersection, if it is in
         off = con.offset_at(E.center)
-        if off @ off > 1.0 + 1e-9:
+        if off @ off > 1.0 + POINT_MEMBERSHIP_TOL:
             raise EmptyIntersectionError("the sets do not intersect (the point lies outside)")
         return E
-    cu = con.pullback(L, E.center)
-    U, S, Vt = np.linalg.svd(cu.H, full_matrices=True)
-    g_all = U.T @ cu.h
-    p = min(len(S), r)
-    gam = np.zeros(r)
-    gam[:p] = S[:p] ** 2
-    g = np.zeros(r)
-    g[:p] = g_all[:p]
-    g2 = g**2
-    h_perp2 = float(g_all[p:] @ g_all[p:])
-    sg = np.zeros(r)
-    sg[:p] = S[:p] * g[:p]
-    M = L @ Vt.T  # x = c + M u' in the diagonalising frame u' = V^T u
-    omega = (M**2).sum(axis=0) if criterion == "trace" else None  # |L V e_j|^2
-    # X(1) = diag(gam) is singular for a strip: stay just inside lambda < 1 then
-    lam_hi = 1.0 if gam.min() > 0 else 1.0 - 1e-12
-    seen_negative = []
-
-    gm1 = gam - 1.0
-
-    def objective(lams):
-        x = 1.0 + lams[:, None] * gm1  # eigenvalues of X(lambda) > 0, shape (m, r)
-        k = 1.0 - lams * (h_perp2 + (1.0 - lams) * (g2 / x).sum(axis=1))
-        k_min = k.min()
-        if k_min < 0:
-            seen_negative.append(float(k_min))
-        logk = np.log(np.where(k > 0, k, np.inf))  # k <= 0: not an ellipsoid, +inf
-        if criterion == "volume":
-            return r * logk - np.log(x.prod(axis=1))
-        return logk + np.log((omega / x).sum(axis=1))
-
+    pencil = _Pencil.of(L, con.pullback(L, E.center))
+    seen_negative: list[float] = []
     # Both objectives fall to -inf where k -> 0+, so when the sets are disjoint
     # (k < 0 on a sub-interval, k being convex) the zoom runs into that interval.
-    lam, v = _zoom_minimize(objective, 0.0, lam_hi)
+    lam, v = _zoom_minimize(pencil.objective(criterion, seen_negative), 0.0, pencil.lam_hi)
     if seen_negative:
         raise EmptyIntersectionError(
             f"the sets do not intersect (certificate k = {min(seen_negative):.3g} < 0)"
         )
     if not np.isfinite(v):  # only a single point in common: k == 0 at the optimum
         lam = 0.0
-    x = 1.0 + lam * gm1
-    s = float(np.sum(g2 / x))
-    k = 1.0 - lam * h_perp2 - lam * (1.0 - lam) * s
-    # inflate k by a bound on its rounding error so the guarantee holds in floating point
-    k += 8 * _EPS * (1.0 + lam * h_perp2 + lam * s)
-    uc = -lam * sg / x
-    basis = None if r == E.dim else E.eig[1][:, E.eig[0] > 0]
-    return guarded(E.center + M @ uc, (M * (k / x)) @ M.T, basis)
+    offset, shape = pencil.member(lam)
+    basis = None if pencil.r == E.dim else E.eig[1][:, E.eig[0] > 0]
+    return guarded(E.center + offset, shape, basis)
 
 
-#: relative residual above which an affine equality misses a flat set's hull
-_AFFINE_RTOL = 1e-9
-
-
-def restrict_to_affine(E, eq):
+def restrict_to_affine(E: Ellipsoid, eq: AffineEquality) -> Ellipsoid:
     """``E ∩ {x | M x = b}`` exactly (a flat ellipsoid), for an :class:`AffineEquality`.
 
     With ``E = {c + L u | |u| <= 1}``, ``A = M L`` and the minimum-norm
@@ -251,26 +286,26 @@ def restrict_to_affine(E, eq):
         float(np.abs(E.center).max()) + float(np.sqrt(E.eig[0][-1]))
     )
     if L.shape[1] == 0:
-        if np.abs(rhs).max(initial=0.0) > _AFFINE_RTOL * max(scale, 1e-300):
+        if np.abs(rhs).max(initial=0.0) > AFFINE_RTOL * max(scale, 1e-300):
             raise EmptyIntersectionError("the point does not satisfy the equality constraint")
         return E
     A = eq.M @ L
     U, S, Vt = np.linalg.svd(A, full_matrices=True)
     rank = int(np.sum(S > rank_tolerance(S[0] if len(S) else 0.0, max(A.shape))))
     g = U.T @ rhs
-    if np.abs(g[rank:]).max(initial=0.0) > _AFFINE_RTOL * max(scale, 1e-300):
+    if np.abs(g[rank:]).max(initial=0.0) > AFFINE_RTOL * max(scale, 1e-300):
         raise EmptyIntersectionError("the affine constraint misses the set's affine hull")
     u0 = Vt[:rank].T @ (g[:rank] / S[:rank])
     rho2 = 1.0 - float(u0 @ u0)
-    if rho2 < -_AFFINE_RTOL:
+    if rho2 < -AFFINE_RTOL:
         raise EmptyIntersectionError(f"the affine constraint misses the set (|u0|^2 - 1 = {-rho2:.3g})")
     LN = L @ Vt[rank:].T
     # rounding allowance of rho^2 (it is 1 minus a computed square)
-    rho2 = max(rho2, 0.0) + 8 * _EPS
+    rho2 = max(rho2, 0.0) + K_ROUNDING * EPS
     return guarded(E.center + L @ u0, rho2 * (LN @ LN.T), basis=_orthonormal(LN))
 
 
-def _orthonormal(M):
+def _orthonormal(M: FloatArray) -> FloatArray:
     """An orthonormal basis of the column space of ``M`` (``(n, k)``)."""
     if M.shape[1] == 0:
         return M

@@ -1,8 +1,25 @@
-"""Exceptions and warnings of :mod:`setmem`."""
+"""Exceptions and warnings of :mod:`setmem`, and the helper that issues the warnings."""
+
+from __future__ import annotations
+
+import os
+import sys
+import warnings
+from types import FrameType
+
+__all__ = [
+    "EmptyIntersectionError",
+    "InconsistentMeasurementError",
+    "SetMembershipError",
+    "SolverFallbackWarning",
+    "warn_at_caller",
+]
+
+_PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__)) + os.sep
 
 
 class SetMembershipError(ValueError):
-    """Base class of the errors raised by :mod:`setmem`."""
+    """Base class of the domain errors raised by :mod:`setmem` (a :class:`ValueError`)."""
 
 
 class EmptyIntersectionError(SetMembershipError):
@@ -20,3 +37,19 @@ class InconsistentMeasurementError(EmptyIntersectionError):
 
 class SolverFallbackWarning(RuntimeWarning):
     """A convex program was not certified optimal; a closed form was used."""
+
+
+def warn_at_caller(message: str, category: type[Warning]) -> None:
+    """``warnings.warn`` attributed to the first frame outside the :mod:`setmem` package.
+
+    The public operations call each other at varying depths (a filter step,
+    an intersection that falls back from its SDP, ...), so a fixed
+    ``stacklevel`` points into setmem in some of them; this walks the stack
+    instead, and the warning names the user's line whatever the route.
+    """
+    frame: FrameType | None = sys._getframe(1)
+    level = 2  # stacklevel 2 is the frame that called this helper
+    while frame is not None and frame.f_code.co_filename.startswith(_PACKAGE_DIR):
+        frame = frame.f_back
+        level += 1
+    warnings.warn(message, category, stacklevel=level)

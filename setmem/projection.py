@@ -14,35 +14,39 @@ linear in general, safeguarded by the bracket
 ``w_j = 0`` (degenerate shapes) have ``y_j = 0``; when ``phi(0) <= 1`` the
 answer is the orthogonal projection on the affine hull (``t = 0``).
 
-The same projection is also posed as a second-order cone program,
-``min_u |c + L u - q|  s.t. |u| <= 1``, built once per dimension in cvxpy and
-re-solved with Clarabel (``method="socp"``), as an independent reference.
+The same projection is also posed as a second-order cone program
+(``method="socp"``, :mod:`setmem.projection_socp`), as an independent reference.
+
+Two implementations of the one iteration live here: :func:`secular_multiplier`
+vectorised over rows (numpy), and :func:`closest_point_single` for one point
+in Python floats (an order of magnitude faster for ``d <= 3``).  They round
+differently (``a / den**2`` against ``a * inv * inv``), so they agree to
+round-off, not bit for bit; each is kept as it is so that results stay
+reproducible across versions.
 """
 
 from __future__ import annotations
 
-import functools
-import warnings
+from typing import TYPE_CHECKING
 
-import cvxpy as cp
 import numpy as np
+from numpy.typing import ArrayLike
 
-__all__ = ["closest_point", "secular_multiplier"]
+from ._validation import PROJECTION_METHODS, FloatArray, check_method
+from .projection_socp import closest_socp
+
+if TYPE_CHECKING:
+    from .ellipsoid import Ellipsoid
+
+__all__ = ["closest_point", "closest_point_single", "secular_multiplier"]
 
 _NEWTON_MAX_ITER = 100
 #: Stop once a Newton step is this small relative to t: the iteration converges
 #: quadratically, so the point after such a step is exact to round-off.
 _NEWTON_RTOL = 1e-12
-# The optimum is flat along the boundary, so the solution is only accurate to
-# ~sqrt(gap): solve at a robust and at a tight gap and keep the better point
-# (a tight solve sometimes stalls short of its target).
-_TOLERANCES = (
-    dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, tol_ktratio=1e-8),
-    dict(tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12, tol_ktratio=1e-8, max_iter=200),
-)
 
 
-def secular_multiplier(w, Z):
+def secular_multiplier(w: ArrayLike, Z: FloatArray) -> FloatArray:
     """Positive root ``t`` of ``sum_j w_j z_j^2 / (w_j + t)^2 = 1`` per row of ``Z``.
 
     Parameters
@@ -94,7 +98,7 @@ def secular_multiplier(w, Z):
     return t
 
 
-def closest_point_single(E, q):
+def closest_point_single(E: Ellipsoid, q: FloatArray) -> FloatArray:
     """Closest point of ``E`` to one point ``q`` (``(d,)``), in Python floats.
 
     The same secular-equation Newton iteration as :func:`secular_multiplier`,
@@ -102,7 +106,7 @@ def closest_point_single(E, q):
     overhead by an order of magnitude.
     """
     w, V = E.eig
-    z = ((q - E._center) @ V).tolist()
+    z = ((q - E.center) @ V).tolist()
     wl = w.tolist()
     phi0 = 0.0
     for wj, zj in zip(wl, z):
@@ -141,10 +145,10 @@ def closest_point_single(E, q):
             x = new
         t = x
     y = [wj * zj / (wj + t) if wj > 0 else 0.0 for wj, zj in zip(wl, z)]
-    return E._center + V @ np.array(y)
+    return E.center + V @ np.array(y)
 
 
-def _closest_newton(E, Q):
+def _closest_newton(E: Ellipsoid, Q: FloatArray) -> FloatArray:
     w, V = E.eig
     Z = (Q - E.center) @ V
     t = secular_multiplier(w, Z)
@@ -157,53 +161,11 @@ def _closest_newton(E, Q):
     return P
 
 
-@functools.cache
-def _projection_socp(dim):
-    """Parametrised SOCP ``min |L u + r|^2 s.t. |u| <= 1`` for one dimension (DPP).
-
-    The squared objective keeps the solver accurate when ``q`` is inside (a
-    zero optimum of the non-smooth norm is only found to ~sqrt(tolerance)).
-    """
-    u = cp.Variable(dim)
-    L = cp.Parameter((dim, dim))
-    r = cp.Parameter(dim)
-    problem = cp.Problem(cp.Minimize(cp.sum_squares(L @ u + r)), [cp.norm(u) <= 1])
-    assert problem.is_dpp()
-    return problem, u, L, r
-
-
-def _closest_socp(E, Q):
-    problem, u, L, r = _projection_socp(E.dim)
-    sqrtQ = E.sqrt_shape
-    P = np.empty_like(Q)
-    for k, q in enumerate(Q):
-        # scale the problem to unit size: the solver's tolerances are relative
-        s = max(1.0, float(np.linalg.norm(q - E.center)))
-        L.value = sqrtQ / s
-        r.value = (E.center - q) / s
-        best, best_val = None, np.inf
-        for tol in _TOLERANCES:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", UserWarning)  # "may be inaccurate": status checked below
-                problem.solve(solver=cp.CLARABEL, **tol)
-            if problem.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and u.value is not None:
-                uk = u.value / max(1.0, float(np.linalg.norm(u.value)))  # feasible exactly
-                val = float(np.sum((L.value @ uk + r.value) ** 2))
-                if val < best_val:
-                    best, best_val = uk, val
-        if best is None:
-            raise RuntimeError(f"projection SOCP failed with status {problem.status!r}")
-        P[k] = E.center + sqrtQ @ best
-    return P
-
-
-def closest_point(E, Q, method="newton"):
+def closest_point(E: Ellipsoid, Q: FloatArray, *, method: str = "newton") -> FloatArray:
     """Closest points of ``E`` to the rows of ``Q`` (``(m, d)`` -> ``(m, d)``).
 
     See the module docstring for the methods ``"newton"`` and ``"socp"``.
     """
-    if method == "newton":
+    if check_method(method, PROJECTION_METHODS) == "newton":
         return _closest_newton(E, Q)
-    if method == "socp":
-        return _closest_socp(E, Q)
-    raise ValueError(f"method must be 'newton' or 'socp', got {method!r}")
+    return closest_socp(E, Q)

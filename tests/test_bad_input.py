@@ -10,6 +10,7 @@ from setmem import (
     EmptyIntersectionError,
     InconsistentMeasurementError,
     Measurement,
+    SetMembershipError,
     SetMembershipFilter,
     intersection,
     minkowski_sum,
@@ -172,3 +173,64 @@ def test_filter_constructor_rejects():
         SetMembershipFilter(np.eye(2))
     with pytest.raises(ValueError, match=r"method must be one of"):
         SetMembershipFilter(Ellipsoid.ball([0.0, 0.0], 1.0), method="kalman")
+
+
+# ----------------------------------------------------------------------------
+# one vocabulary: method= keyword-only, names declared once, errors that name the problem
+def test_method_is_keyword_only_everywhere():
+    E = Ellipsoid.ball([0.0, 0.0], 1.0)
+    m = Measurement([0.1, 0.0], Ellipsoid.ball([0.0, 0.0], 0.5))
+    with pytest.raises(TypeError):
+        predict(E, E, None, None, "volume")
+    with pytest.raises(TypeError):
+        update(E, m, "volume")
+    with pytest.raises(TypeError):
+        predict_update(E, E, m, None, None, "volume")
+    with pytest.raises(TypeError):
+        minkowski_sum(E, E, "volume")  # a third summand, not a method
+    with pytest.raises(TypeError):
+        SetMembershipFilter(E, "volume")
+    with pytest.raises(TypeError):
+        E.closest_point([2.0, 0.0], "socp")
+    with pytest.raises(TypeError):
+        E.distance([2.0, 0.0], "socp")
+
+
+def test_method_names_are_checked_with_a_clear_message():
+    E = Ellipsoid.ball([0.0, 0.0], 1.0)
+    m = Measurement([0.1, 0.0], Ellipsoid.ball([0.0, 0.0], 0.5))
+    for call in (
+        lambda: minkowski_sum(E, E, method="fused"),
+        lambda: intersection(E, E, method="fused"),
+        lambda: predict(E, E, method="fused"),
+        lambda: update(E, m, method="fused"),
+    ):
+        with pytest.raises(
+            ValueError, match=r"'fused' is a method of predict_update and SetMembershipFilter"
+        ):
+            call()
+    with pytest.raises(ValueError, match=r"method must be one of \('sdp', 'volume', 'trace', 'fused'\)"):
+        predict_update(E, E, m, method="kalman")
+    with pytest.raises(ValueError, match=r"method must be one of \('sdp', 'volume', 'trace', 'fused'\)"):
+        SetMembershipFilter(E, method="kalman")
+    assert predict_update(E, E, m, method="fused") == predict_update(E, E, m, method="sdp")
+
+
+def test_domain_errors_are_set_membership_errors_and_value_errors():
+    assert issubclass(SetMembershipError, ValueError)
+    assert issubclass(EmptyIntersectionError, SetMembershipError)
+    assert issubclass(InconsistentMeasurementError, EmptyIntersectionError)
+
+
+@pytest.mark.parametrize("bad", [None, 1.5, "7", True, np.random.RandomState(0), np.random.SeedSequence(1)])
+def test_rng_must_be_a_seed_or_a_generator(bad):
+    E = Ellipsoid.ball([0.0, 0.0], 1.0)
+    with pytest.raises(TypeError, match=r"rng must be an int seed or a numpy.random.Generator"):
+        E.sample(3, bad)
+    with pytest.raises(TypeError, match=r"rng must be an int seed or a numpy.random.Generator"):
+        E.sample_boundary(3, bad)
+
+
+def test_negative_seed_is_rejected():
+    with pytest.raises(ValueError, match=r"seed must be >= 0"):
+        Ellipsoid.ball([0.0, 0.0], 1.0).sample(3, -1)

@@ -146,7 +146,7 @@ def test_immutability():
         E.center[0] = 5.0
     with pytest.raises(ValueError, match="read-only"):
         E.shape[0, 1] = 5.0
-    w, V = E.eig
+    w, _ = E.eig
     with pytest.raises(ValueError, match="read-only"):
         w[0] = 0.0
     with pytest.raises(AttributeError):
@@ -349,7 +349,7 @@ def test_closest_point_newton_vs_socp(d):
     """Newton and SOCP agree to NEWTON_SOCP_RTOL * max(1, |q - c|); prints the largest gap."""
     rng = np.random.default_rng(1100 + d)
     worst, worst_kind, bad = 0.0, None, []
-    for kind in KINDS + ("segment",):
+    for kind in (*KINDS, "segment"):
         E, c, L = random_ellipsoid(kind, d, rng)
         Q = _queries(E, c, L, rng, 60)
         Pn = E.closest_point(Q, method="newton")
@@ -481,3 +481,37 @@ def test_degenerate_shapes_every_method(name, c, Q):
     assert Ellipsoid.from_dict(E.to_dict()) == E
     if d in (2, 3):
         E.boundary_points(8)
+
+
+def test_rng_helper_seed_or_generator():
+    """An int seed is a fresh default_rng(seed); a Generator is used (and advanced) as is."""
+    from setmem._validation import as_rng
+
+    g = np.random.default_rng(5)
+    assert as_rng(g) is g
+    np.testing.assert_array_equal(as_rng(5).random(4), np.random.default_rng(5).random(4))
+    np.testing.assert_array_equal(as_rng(np.int64(5)).random(4), np.random.default_rng(5).random(4))
+    E = Ellipsoid([1.0, 2.0], [[2.0, 0.3], [0.3, 1.0]])
+    np.testing.assert_array_equal(E.sample(7, 11), E.sample(7, np.random.default_rng(11)))
+    np.testing.assert_array_equal(E.sample_boundary(7, 11), E.sample_boundary(7, np.random.default_rng(11)))
+    g = np.random.default_rng(11)
+    first, second = E.sample(7, g), E.sample(7, g)  # the caller's stream advances
+    assert not np.array_equal(first, second)
+
+
+def test_public_numerics_shared_with_pursuit():
+    """``setmem.rank_tolerance`` and ``setmem.secular_multiplier`` (used by pursuit) from the top level."""
+    import setmem
+
+    eps = np.finfo(float).eps
+    assert setmem.rank_tolerance(2.0, 3) == 8.0 * 3 * eps * 2.0
+    assert setmem.rank_tolerance(-1.0, 3) == 0.0
+    rng = np.random.default_rng(9)
+    w = np.array([0.0, 0.25, 1.0, 4.0])  # one flat axis
+    Z = 3.0 * rng.standard_normal((50, 4))
+    t = setmem.secular_multiplier(w, Z)
+    pos = w > 0
+    phi0 = np.sum(Z[:, pos] ** 2 / w[pos], axis=1)
+    phi = np.sum(w[pos] * Z[:, pos] ** 2 / (w[pos] + t[:, None]) ** 2, axis=1)
+    assert np.all(t[phi0 <= 1.0] == 0.0) and np.all(t[phi0 > 1.0] > 0.0)
+    np.testing.assert_allclose(phi[phi0 > 1.0], 1.0, rtol=1e-12)

@@ -35,6 +35,7 @@ from setmem import (
     Ellipsoid,
     EmptyIntersectionError,
     Measurement,
+    SDPProblems,
     SolverFallbackWarning,
     intersection,
     minkowski_sum,
@@ -55,8 +56,15 @@ SCAN_RTOL = 1e-9
 #: for ill-conditioned inputs the closed forms deliberately inflate by their
 #: round-off bound (~ d eps cond(Q)), so the scan comparison allows that much more
 SCAN_ROUNDOFF_FACTOR = 256.0
-#: number of random cases per operation and dimension
+#: number of random cases per operation and dimension (the full campaigns, ``pytest -m slow``)
 N_CASES = 200
+#: the default run checks the first N_QUICK cases of each campaign: every case kind twice
+N_QUICK = 22
+#: the two sizes of every campaign: quick in the default run, full under ``-m slow``
+CAMPAIGNS = [
+    pytest.param(N_QUICK, id="quick"),
+    pytest.param(N_CASES, id="full", marks=pytest.mark.slow),
+]
 #: minimum number of exact-set points per case
 MIN_POINTS = 10_000
 #: sanity bound on the sampler's own round-off in the lifted constraints (pulled-back
@@ -367,17 +375,23 @@ CASE_MAKERS = {
 }
 
 
-@functools.lru_cache(maxsize=1)
-def _cases(op, d):
-    return [CASE_MAKERS[op](d, seed) for seed in range(N_CASES)]
+@functools.lru_cache(maxsize=N_CASES)
+def _case(op, d, seed):
+    return CASE_MAKERS[op](d, seed)
+
+
+def _cases(op, d, n=N_CASES):
+    """The first ``n`` cases of a campaign (each built once; the cache holds one campaign)."""
+    return [_case(op, d, seed) for seed in range(n)]
 
 
 _PARAMS = [(op, d, m) for op in CASE_MAKERS for d in DIMS for m in METHODS]
 
 
+@pytest.mark.parametrize("n_cases", CAMPAIGNS)
 @pytest.mark.parametrize("op,d,method", _PARAMS, ids=[f"{o}-{d}d-{m}" for o, d, m in _PARAMS])
-def test_outer_contains_exact_set(op, d, method):
-    """Every outer approximation contains >= 10,000 points of the exact set, 200 cases.
+def test_outer_contains_exact_set(op, d, method, n_cases):
+    """Every outer approximation contains >= 10,000 points of the exact set, 200 cases (22 quick).
 
     The cases cycle through generic, thin (axis ratio 1e-3..1e-4),
     near-degenerate (1e-5..1e-6) and degenerate (point, segment, flat disc)
@@ -392,7 +406,7 @@ def test_outer_contains_exact_set(op, d, method):
     errors = []
     fallbacks = 0
     n_disagree = 0
-    for seed, (inputs, X, kind) in enumerate(_cases(op, d)):
+    for seed, (inputs, X, kind) in enumerate(_cases(op, d, n_cases)):
         assert len(X) >= MIN_POINTS
         with warnings.catch_warnings(record=True) as rec:
             warnings.simplefilter("always", SolverFallbackWarning)
@@ -412,13 +426,13 @@ def test_outer_contains_exact_set(op, d, method):
         if len(idx):
             failures.append((seed, kind, len(idx), excess))
     print(
-        f"\n{op} {d}-D {method}: {fallbacks} solver fallbacks in {N_CASES} cases; "
+        f"\n{op} {d}-D {method}: {fallbacks} solver fallbacks in {n_cases} cases; "
         f"{n_disagree} points where E.contains disagrees with exact arithmetic"
     )
     msg = "; ".join(f"seed={s} kind={k} outside={n} max(g^2-1)={e:.3g}" for s, k, n, e in failures[:12])
     emsg = "; ".join(f"seed={s} kind={k} {e}" for s, k, e in errors[:8])
     assert not errors, f"{len(errors)} cases raised: {emsg}"
-    assert not failures, f"{len(failures)}/{N_CASES} cases miss exact-set points: {msg}"
+    assert not failures, f"{len(failures)}/{n_cases} cases miss exact-set points: {msg}"
 
 
 # ----------------------------------------------------------------------------
@@ -428,9 +442,16 @@ def test_outer_contains_exact_set(op, d, method):
 ORDER_OPS = ("sum", "intersection", "predict", "update")
 
 
+@pytest.mark.parametrize(
+    "seeds, min_cases",
+    [
+        pytest.param(range(N_QUICK), 8, id="quick"),
+        pytest.param(range(0, N_CASES, 2), 20, id="full", marks=pytest.mark.slow),
+    ],
+)
 @pytest.mark.parametrize("op", ORDER_OPS)
 @pytest.mark.parametrize("d", DIMS)
-def test_volume_ordering_sdp_volume_trace(op, d):
+def test_volume_ordering_sdp_volume_trace(op, d, seeds, min_cases):
     """volume(sdp) <= volume("volume") <= volume("trace"), within ORDER_RTOL relative.
 
     Only two-set problems (two summands, two sets, one measurement) where the
@@ -439,8 +460,8 @@ def test_volume_ordering_sdp_volume_trace(op, d):
     """
     bad = []
     n = 0
-    for seed in range(0, N_CASES, 2):
-        inputs, _, kind = _cases(op, d)[seed]
+    for seed in seeds:
+        inputs, _, kind = _case(op, d, seed)
         if (op == "sum" and len(inputs) != 2) or (op == "intersection" and len(inputs) != 2):
             continue
         if op in ("update",) and isinstance(inputs[1], list) and len(inputs[1]) > 1:
@@ -459,22 +480,28 @@ def test_volume_ordering_sdp_volume_trace(op, d):
             bad.append((seed, kind, "sdp>volume", rel_volume_excess(vols["sdp"], vols["volume"])))
         if not vols["volume"] <= vols["trace"] * (1 + ORDER_RTOL):
             bad.append((seed, kind, "volume>trace", rel_volume_excess(vols["volume"], vols["trace"])))
-    assert n >= 20
+    assert n >= min_cases
     assert not bad, f"{len(bad)}/{n} cases break the ordering: " + "; ".join(
         f"seed={s} {k} {w} by {e:.3g}" for s, k, w, e in bad[:10]
     )
 
 
+@pytest.mark.parametrize(
+    "seeds",
+    [
+        pytest.param(range(0, N_QUICK, 2), id="quick"),  # every kind once (11 is odd)
+        pytest.param(range(0, N_CASES, 2), id="full", marks=pytest.mark.slow),
+    ],
+)
 @pytest.mark.parametrize("d", DIMS)
-def test_fused_predict_update_no_larger_than_two_step(d):
+def test_fused_predict_update_no_larger_than_two_step(d, seeds):
     """Fused predict_update (one SDP) volume <= predict then update, FUSED_RTOL relative.
 
     Prints the mean relative volume gain (run with ``-s``).
     """
     gains, bad = [], []
-    cases = _cases("predict_update", d)
-    for seed in range(0, N_CASES, 2):  # every other case keeps the runtime down
-        inputs, _, kind = cases[seed]
+    for seed in seeds:  # full: every other case keeps the runtime down
+        inputs, _, kind = _case("predict_update", d, seed)
         E, W, ms, A, B = inputs
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", SolverFallbackWarning)
@@ -548,14 +575,21 @@ def _fogel_huang_scan(E1, E2, lams):
     Xinv = np.linalg.inv(X)
     ok = k > 0
     d = E1.dim
-    sign, ld = np.linalg.slogdet(Xinv)
+    _, ld = np.linalg.slogdet(Xinv)
     logdet = np.where(ok, d * np.log(np.where(ok, k, 1.0)) + ld, np.inf)
     tr = np.where(ok, k * np.trace(Xinv, axis1=1, axis2=2), np.inf)
     return logdet, tr
 
 
+@pytest.mark.parametrize(
+    "seeds",
+    [
+        pytest.param(range(N_QUICK), id="quick"),
+        pytest.param(range(60), id="full", marks=pytest.mark.slow),
+    ],
+)
 @pytest.mark.parametrize("d", DIMS)
-def test_intersection_closed_form_optimal_on_dense_scan(d):
+def test_intersection_closed_form_optimal_on_dense_scan(d, seeds):
     """ "volume"/"trace" intersections no worse than a dense scan of the Fogel-Huang family.
 
     Tolerance ``SCAN_RTOL`` plus the round-off allowance ``SCAN_ROUNDOFF_FACTOR
@@ -563,8 +597,8 @@ def test_intersection_closed_form_optimal_on_dense_scan(d):
     their eigen-solver error bound, which is what keeps them guaranteed).
     """
     bad = []
-    for seed in range(60):
-        sets, _, kind = _intersection_case(d, seed)
+    for seed in seeds:
+        sets, _, kind = _case("intersection", d, seed)
         if kind in ("segment", "point", "three_sets", "near_degenerate"):
             continue
         E1, E2 = sets
@@ -635,16 +669,19 @@ def test_disjoint_sets_raise_empty_intersection(method):
 
 
 def test_sdp_problems_are_dpp():
-    """Every cached SDP is DPP (built once with Parameters, re-solved)."""
+    """Every cached SDP is DPP (built once with Parameters, re-solved), in an owned and the thread cache."""
     from setmem import sdp
 
     E = Ellipsoid.ball([0.0, 0.0], 1.0)
-    minkowski_sum(E, E, method="sdp")
-    intersection(E, Ellipsoid.ball([0.5, 0.0], 1.0), method="sdp")
-    info = sdp.outer_image_problem.cache_info()
-    assert info.currsize >= 2
-    for key in [(4, 2, 2), (2, 2, 2)]:
-        problem = sdp.outer_image_problem(*key).problem
-        assert problem.is_dpp(), key
-    # the cache really reuses one object per size
-    assert sdp.outer_image_problem(4, 2, 2) is sdp.outer_image_problem(4, 2, 2)
+    owned = SDPProblems()
+    for problems in (owned, None):  # an owned cache, then this thread's default one
+        minkowski_sum(E, E, method="sdp", problems=problems)
+        intersection(E, Ellipsoid.ball([0.5, 0.0], 1.0), method="sdp", problems=problems)
+    for cache in (owned, sdp.thread_problems()):
+        assert len(cache) >= 2 and {(4, 2, 2), (2, 2, 2)} <= set(cache.sizes())
+        for key in [(4, 2, 2), (2, 2, 2)]:
+            assert cache.get(*key).problem.is_dpp(), key
+        # the cache really reuses one object per size
+        assert cache.get(4, 2, 2) is cache.get(4, 2, 2)
+    assert sdp.outer_image_problem(4, 2, 2) is sdp.thread_problems().get(4, 2, 2)
+    assert owned.get(4, 2, 2) is not sdp.thread_problems().get(4, 2, 2)  # owners never share

@@ -4,12 +4,15 @@
 calls Clarabel directly; :class:`setmem.sdp.OuterImageSDP` goes through
 ``problem.solve``.  Both are run end to end through the public operations
 (``minkowski_sum``, ``intersection`` incl. a measurement strip, fused
-``predict_update`` in 2-D and 3-D) by swapping the problem factory the
-operations use, and every solve's status and the certified volumes must agree.
+``predict_update`` in 2-D and 3-D) by handing the operations a recording
+problem cache (``problems=``), and every solve's status and the certified
+volumes must agree.  The fallback warning's attribution to the caller's line
+is checked with a cache whose solver always fails.
 """
 
 from __future__ import annotations
 
+import inspect
 import math
 import warnings
 
@@ -20,16 +23,29 @@ import scipy.sparse as sp
 from _helpers import make_ellipsoid, random_center, random_factor
 
 import setmem
-import setmem.outer as outer
-from setmem import Ellipsoid, EmptyIntersectionError, Measurement, SolverFallbackWarning, sdp
+from setmem import (
+    Ellipsoid,
+    EmptyIntersectionError,
+    Measurement,
+    SDPProblems,
+    SetMembershipFilter,
+    SolverFallbackWarning,
+    sdp,
+)
 from setmem.sdp import FastOuterImageSDP, OuterImageSDP, SDPResult, clarabel_status, outer_image_problem
 
 #: relative agreement of the certified volumes of the two backends
 VOLUME_RTOL = 1e-6
 #: absolute agreement of the multipliers (same Clarabel input, so near round-off)
 TAU_ATOL = 1e-6
-#: random cases per operation and dimension
+#: random cases per operation and dimension (``pytest -m slow``)
 N_CASES = 50
+#: ... and in the default run (the first cases of the same sequences)
+N_QUICK = 12
+CAMPAIGNS = [
+    pytest.param(N_QUICK, id="quick"),
+    pytest.param(N_CASES, id="full", marks=pytest.mark.slow),
+]
 #: relative agreement of the compiled conic data with cvxpy's own
 DATA_RTOL = 1e-12
 
@@ -39,14 +55,14 @@ SHAPES = ("generic", "round", "thin")
 # ----------------------------------------------------------------------------
 # running an operation with one backend and recording every SDP solve
 class _Recorder:
-    """Stands in for ``outer_image_problem``: solves with ``backend``, records (status, tau)."""
+    """A problem cache (``problems=``) that solves with ``backend`` and records (status, tau)."""
 
     def __init__(self, backend):
-        self.backend = backend
+        self.problems = SDPProblems(backend)
         self.calls = []
 
-    def __call__(self, m, r, K):
-        problem = outer_image_problem(m, r, K, backend=self.backend)
+    def get(self, m, r, K):
+        problem = self.problems.get(m, r, K)
         recorder = self
 
         class _Proxy:
@@ -58,17 +74,15 @@ class _Recorder:
         return _Proxy()
 
 
-def _run(monkeypatch, backend, op):
-    """``op()`` with the given backend: (outcome, recorded solves, fallback warned)."""
+def _run(backend, op):
+    """``op(problems)`` with the given backend: (outcome, recorded solves, fallback warned)."""
     rec = _Recorder(backend)
-    with monkeypatch.context() as mp:
-        mp.setattr(outer, "outer_image_problem", rec)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", SolverFallbackWarning)
-            try:
-                out = op()
-            except EmptyIntersectionError:
-                out = "empty"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", SolverFallbackWarning)
+        try:
+            out = op(rec)
+        except EmptyIntersectionError:
+            out = "empty"
     warned = any(issubclass(w.category, SolverFallbackWarning) for w in caught)
     return out, rec.calls, warned
 
@@ -78,9 +92,9 @@ def _status_kind(status):
     return status.split(":")[0]
 
 
-def _assert_same(monkeypatch, op, label):
-    fast, fast_calls, fast_warned = _run(monkeypatch, "clarabel", op)
-    ref, ref_calls, ref_warned = _run(monkeypatch, "cvxpy", op)
+def _assert_same(op, label):
+    fast, fast_calls, fast_warned = _run("clarabel", op)
+    ref, ref_calls, ref_warned = _run("cvxpy", op)
     assert len(fast_calls) == len(ref_calls) >= 1, label
     for (sf, tf), (sr, tr) in zip(fast_calls, ref_calls):
         assert _status_kind(sf) == _status_kind(sr), f"{label}: status {sf!r} != {sr!r}"
@@ -110,53 +124,60 @@ def _ellipsoid(d, rng, kind=None, spread=1.0):
 
 # ----------------------------------------------------------------------------
 # end-to-end agreement
+@pytest.mark.parametrize("n_cases", CAMPAIGNS)
 @pytest.mark.parametrize("d", [2, 3])
-def test_minkowski_sum_backends_agree(monkeypatch, d):
+def test_minkowski_sum_backends_agree(d, n_cases):
     rng = np.random.default_rng(101 + d)
     statuses = []
-    for case in range(N_CASES):
+    for case in range(n_cases):
         sets = [_ellipsoid(d, rng) for _ in range(2 + int(rng.integers(0, 2)))]
         statuses += _assert_same(
-            monkeypatch, lambda: setmem.minkowski_sum(*sets, method="sdp"), f"sum case {case}"
+            lambda p, sets=sets: setmem.minkowski_sum(*sets, method="sdp", problems=p), f"sum case {case}"
         )
     assert sum(s == cp.OPTIMAL for s, _ in statuses) >= 0.9 * len(statuses)
 
 
+@pytest.mark.parametrize("n_cases", CAMPAIGNS)
 @pytest.mark.parametrize("d", [2, 3])
-def test_intersection_backends_agree(monkeypatch, d):
+def test_intersection_backends_agree(d, n_cases):
     rng = np.random.default_rng(202 + d)
     n_nonempty = 0
-    for case in range(N_CASES):
+    for case in range(n_cases):
         E1 = _ellipsoid(d, rng)
         E2 = _ellipsoid(d, rng)
         # centre E2 around a point of E1's box (mostly overlapping, a few disjoint pairs)
         u = rng.uniform(-1.0, 1.0, d)
         E2 = E2.translate(E1.center + E1.sqrt_shape @ u - E2.center)
         calls = _assert_same(
-            monkeypatch, lambda: setmem.intersection(E1, E2, method="sdp"), f"intersection case {case}"
+            lambda p, E1=E1, E2=E2: setmem.intersection(E1, E2, method="sdp", problems=p),
+            f"intersection case {case}",
         )
         n_nonempty += any(s == cp.OPTIMAL for s, _ in calls)
-    assert n_nonempty >= N_CASES // 2  # the cases are not all trivially empty
+    assert n_nonempty >= n_cases // 2  # the cases are not all trivially empty
 
 
+@pytest.mark.parametrize("n_cases", CAMPAIGNS)
 @pytest.mark.parametrize("d", [2, 3])
-def test_intersection_with_strip_backends_agree(monkeypatch, d):
+def test_intersection_with_strip_backends_agree(d, n_cases):
     """An ellipsoid and a scalar measurement strip ``|c^T x - y| <= e``: singular ``P``."""
     rng = np.random.default_rng(303 + d)
-    for case in range(N_CASES):
+    for case in range(n_cases):
         E = _ellipsoid(d, rng, kind="generic")
         C = rng.standard_normal((1, d))
         x_in = E.center + E.sqrt_shape @ (0.5 * rng.uniform(-1, 1, d) / math.sqrt(d))
         y = C @ x_in + rng.uniform(-0.05, 0.05, 1)
         noise = Ellipsoid.ball([0.0], float(rng.uniform(0.05, 0.5)))
         meas = Measurement(y, noise, C)
-        _assert_same(monkeypatch, lambda: setmem.update(E, meas, method="sdp"), f"strip case {case}")
+        _assert_same(
+            lambda p, E=E, m=meas: setmem.update(E, m, method="sdp", problems=p), f"strip case {case}"
+        )
 
 
+@pytest.mark.parametrize("n_cases", CAMPAIGNS)
 @pytest.mark.parametrize("d", [2, 3])
-def test_fused_predict_update_backends_agree(monkeypatch, d):
+def test_fused_predict_update_backends_agree(d, n_cases):
     rng = np.random.default_rng(404 + d)
-    for case in range(N_CASES):
+    for case in range(n_cases):
         E = _ellipsoid(d, rng, kind="generic")
         W = make_ellipsoid(np.zeros(d), random_factor("generic", d, rng, -2))
         A = np.eye(d) + 0.1 * rng.standard_normal((d, d))
@@ -166,7 +187,8 @@ def test_fused_predict_update_backends_agree(monkeypatch, d):
         noise = Ellipsoid.ball(np.zeros(k), float(rng.uniform(0.1, 1.0)))
         meas = Measurement(C @ x_true, noise, C)
         _assert_same(
-            monkeypatch, lambda: setmem.predict_update(E, W, meas, A=A, method="sdp"), f"fused case {case}"
+            lambda p, E=E, W=W, m=meas, A=A: setmem.predict_update(E, W, m, A=A, method="sdp", problems=p),
+            f"fused case {case}",
         )
 
 
@@ -269,3 +291,50 @@ def test_degenerate_sdp_status_agrees():
     b = outer_image_problem(2, 2, 2, backend="cvxpy").solve(T, quadrics)
     assert _status_kind(a.status) == _status_kind(b.status)
     assert not a.optimal and not b.optimal
+
+
+# ----------------------------------------------------------------------------
+# the fallback warning names the caller's line
+class _FailingProblems:
+    """A problem cache whose every solve fails: the operations must fall back and warn."""
+
+    def __init__(self):
+        self.solves = 0
+
+    def get(self, m, r, K):
+        return self
+
+    def solve(self, T, quadrics):
+        self.solves += 1
+        return SDPResult("solver_error: forced failure", None)
+
+
+def test_fallback_warning_points_at_the_callers_line():
+    """``SolverFallbackWarning`` is attributed to this file, whatever route the operation takes."""
+    E1 = Ellipsoid([0.0, 0.0], [[2.0, 0.3], [0.3, 1.0]])
+    E2 = Ellipsoid.ball([0.5, 0.0], 1.0)
+    W = Ellipsoid.ball([0.0, 0.0], 0.2)
+    meas = Measurement([0.3, 0.1], Ellipsoid.ball([0.0, 0.0], 0.5))
+    failing = _FailingProblems()
+    with pytest.warns(SolverFallbackWarning, match="not certified optimal") as record:
+        line = inspect.currentframe().f_lineno + 1
+        out = setmem.minkowski_sum(E1, E2, method="sdp", problems=failing)
+    assert record[0].filename == __file__ and record[0].lineno == line
+    assert out == setmem.minkowski_sum(E1, E2, method="volume")  # the closed form is the answer
+    calls = [
+        lambda: setmem.intersection(E1, E2, method="sdp", problems=failing),  # via _intersect
+        lambda: setmem.predict(E1, W, method="sdp", problems=failing),  # via minkowski_sum
+        lambda: setmem.update(E1, meas, method="sdp", problems=failing),
+        lambda: setmem.predict_update(E1, W, meas, method="fused", problems=failing),  # nested fallbacks
+    ]
+    for call in calls:
+        with pytest.warns(SolverFallbackWarning) as record:
+            call()
+        assert record, call
+        assert all(w.filename == __file__ for w in record), [(w.filename, w.lineno) for w in record]
+    f = SetMembershipFilter(E1, method="sdp", problems=failing)
+    for step in (lambda: f.predict(W), lambda: f.update(meas), lambda: f.predict_update(W, meas)):
+        with pytest.warns(SolverFallbackWarning) as record:
+            step()
+        assert all(w.filename == __file__ for w in record), [(w.filename, w.lineno) for w in record]
+    assert failing.solves >= 8

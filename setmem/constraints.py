@@ -1,4 +1,4 @@
-"""Ellipsoidal constraints ``|H x + h| <= 1``: the common currency of the outer bounds.
+"""Factored constraints ``|H x + h| <= 1`` and affine equalities: the common currency of the outer bounds.
 
 A bounded ellipsoid ``E(c, Q)``, ``Q = V diag(w) V^T``, is the constraint
 ``H = diag(w^-1/2) V^T``, ``h = -H c``; a measurement ``y = C x + v``,
@@ -21,18 +21,27 @@ eigenvalues used are inflated by a bound on the eigen-solver's backward error
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-__all__ = ["Constraint", "inverse_sqrt_factor"]
+from ._tolerances import rank_tolerance
+from ._validation import FloatArray
 
-_EPS = float(np.finfo(float).eps)
+if TYPE_CHECKING:
+    from .ellipsoid import Ellipsoid
+
+__all__ = ["AffineEquality", "Constraint", "inverse_sqrt_factor"]
 
 
-def inverse_sqrt_factor(w, V):
-    """``diag((w + delta)^-1/2) V^T`` on the axes with ``w > 0``: shape ``(r, d)``."""
+def inverse_sqrt_factor(w: FloatArray, V: FloatArray) -> FloatArray:
+    """``diag((w + delta)^-1/2) V^T`` on the axes with ``w > 0``: shape ``(r, d)``.
+
+    ``delta`` (:func:`setmem.rank_tolerance`) bounds the eigen-solver's error, so
+    the constraint contains the exact set.
+    """
     keep = w > 0
-    delta = 8.0 * len(w) * _EPS * max(float(w[-1]), 0.0)
+    delta = rank_tolerance(w[-1], len(w))
     return V[:, keep].T / np.sqrt(w[keep] + delta)[:, None]
 
 
@@ -45,45 +54,37 @@ class Constraint:
     cancellation of ``H t - H c``.
     """
 
-    H: np.ndarray
-    h: np.ndarray
-    anchor: np.ndarray | None = None
+    H: FloatArray
+    h: FloatArray
+    anchor: FloatArray | None = None
 
     @classmethod
-    def from_ellipsoid(cls, E):
+    def from_ellipsoid(cls, E: Ellipsoid) -> Constraint:
         """The constraint of ``E`` (a superset if ``E`` is flat)."""
         w, V = E.eig
         H = inverse_sqrt_factor(w, V)
         return cls(H, np.zeros(H.shape[0]), E.center)
 
     @classmethod
-    def from_measurement(cls, y, noise, C):
+    def from_measurement(cls, y: FloatArray, noise: Ellipsoid, C: FloatArray) -> Constraint:
         """``{x | y - C x in noise}`` for ``noise`` an Ellipsoid in the measurement space."""
         w, V = noise.eig
         R = inverse_sqrt_factor(w, V)
         return cls(-R @ C, R @ (y - noise.center))
 
-    def pullback(self, T, t):
+    def pullback(self, T: FloatArray, t: FloatArray) -> Constraint:
         """The constraint in ``z`` of ``x = T z + t``: ``{z | T z + t in self}``."""
         shift = self.H @ (t if self.anchor is None else t - self.anchor)
         return Constraint(self.H @ T, shift + self.h)
 
-    def offset_at(self, x):
+    def offset_at(self, x: FloatArray) -> FloatArray:
         """``H (x - anchor) + h`` for one point."""
         return self.H @ (x if self.anchor is None else x - self.anchor) + self.h
 
-    def as_quadric(self):
+    def as_quadric(self) -> tuple[FloatArray, FloatArray, float]:
         """``(P, q, s)`` with ``|H z + h|^2 - 1 = z^T P z - 2 q^T z + s`` (unanchored)."""
         c = self if self.anchor is None else self.pullback(np.eye(self.H.shape[1]), np.zeros(self.H.shape[1]))
         return c.H.T @ c.H, -c.H.T @ c.h, float(c.h @ c.h) - 1.0
-
-    def value(self, X):
-        """``|H (x - anchor) + h|^2 - 1`` for the rows of ``X`` (<= 0 inside)."""
-        X = np.atleast_2d(X)
-        if self.anchor is not None:
-            X = X - self.anchor
-        R = X @ self.H.T + self.h
-        return np.sum(R * R, axis=1) - 1.0
 
 
 @dataclass(frozen=True)
@@ -97,18 +98,18 @@ class AffineEquality:
     (:func:`setmem.closed_form.restrict_to_affine`).
     """
 
-    M: np.ndarray
-    b: np.ndarray
+    M: FloatArray
+    b: FloatArray
 
     @classmethod
-    def of_ellipsoid(cls, E):
+    def of_ellipsoid(cls, E: Ellipsoid) -> AffineEquality | None:
         """The affine hull of a flat ``E``, or ``None`` if ``E`` is full-dimensional."""
         w, V = E.eig
         N = V[:, w == 0]
         return None if N.shape[1] == 0 else cls(N.T, N.T @ E.center)
 
     @classmethod
-    def of_measurement(cls, y, noise, C):
+    def of_measurement(cls, y: FloatArray, noise: Ellipsoid, C: FloatArray) -> AffineEquality | None:
         """``N_v^T (y - v0 - C x) = 0`` for a flat noise set, or ``None``."""
         w, V = noise.eig
         N = V[:, w == 0]

@@ -1,0 +1,127 @@
+"""Bounded-noise measurements ``y = C x + v``: the accepted forms, their validation, their constraints.
+
+A measurement is a :class:`Measurement` or a ``(y, noise[, C])`` tuple; the
+operations take one or a list of them, and the filter also takes the
+filterpy form ``(y, noise, C)`` as separate arguments
+(:func:`measurement_list`).  In the state space ``R^n`` a measurement is the
+(possibly unbounded) strip ``{x | y - C x in noise}``, a
+:class:`~setmem.constraints.Constraint`, plus an
+:class:`~setmem.constraints.AffineEquality` when the noise set is flat
+(:func:`measurement_constraints`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._validation import FloatArray, as_matrix, as_vector, instance
+from .constraints import AffineEquality, Constraint
+from .ellipsoid import Ellipsoid
+
+__all__ = ["Measurement", "MeasurementLike", "Measurements", "measurement_constraints", "measurement_list"]
+
+
+class Measurement(NamedTuple):
+    """A bounded-noise measurement ``y = C x + v`` with ``v`` in ``noise``.
+
+    Attributes
+    ----------
+    y : array_like, shape (m,)
+    noise : Ellipsoid
+        Noise set in ``R^m`` (usually centred at 0).
+    C : array_like, shape (m, n), optional
+        Output matrix; ``None`` means the identity (``m == n``).
+    """
+
+    y: ArrayLike
+    noise: Ellipsoid
+    C: ArrayLike | None = None
+
+
+#: One measurement: a :class:`Measurement` or a ``(y, noise[, C])`` tuple.
+MeasurementLike = Measurement | tuple[Any, ...]
+#: What the operations accept: one measurement or a sequence of them.
+Measurements = MeasurementLike | Sequence[MeasurementLike]
+
+
+def _is_single(obj: object) -> bool:
+    """A :class:`Measurement`, or a ``(y, noise[, C])`` tuple whose second entry is the noise set."""
+    return isinstance(obj, Measurement) or (
+        isinstance(obj, tuple) and len(obj) in (2, 3) and isinstance(obj[1], Ellipsoid)
+    )
+
+
+def measurement_list(y: Any, noise: Ellipsoid | None = None, C: ArrayLike | None = None) -> Measurements:
+    """The filter's forms as the operations' ``measurements``.
+
+    ``(y, noise[, C])`` as separate arguments is one :class:`Measurement`;
+    without ``noise``, ``y`` must already be a measurement or a list of them
+    (``C`` is then the default output matrix, see :func:`measurement_constraints`).
+    """
+    if noise is not None:
+        return [Measurement(y, noise, C)]
+    if _is_single(y):
+        return [y]
+    items = list(y) if isinstance(y, (list, tuple)) else [y]
+    if not all(isinstance(m, (Measurement, tuple, list)) for m in items):
+        raise TypeError(
+            "a measurement vector y needs its noise set: pass (y, noise[, C]), a Measurement(y, noise, C), "
+            "or a list of Measurement / (y, noise[, C]) tuples"
+        )
+    return items
+
+
+def _validated(
+    meas: Any, n: int, k: int, default_C: ArrayLike | None
+) -> tuple[FloatArray, Ellipsoid, FloatArray]:
+    """``(y, noise, C)`` of measurement ``k`` in the state space ``R^n``, validated."""
+    if not isinstance(meas, Measurement):
+        if not isinstance(meas, (tuple, list)) or len(meas) not in (2, 3):
+            raise TypeError(f"measurement {k} must be a Measurement or a (y, noise[, C]) tuple")
+        meas = Measurement(*meas)
+    y = as_vector(meas.y, f"measurement {k}: y")
+    noise = instance(meas.noise, Ellipsoid, f"measurement {k}: noise")
+    m = y.shape[0]
+    if noise.dim != m:
+        raise ValueError(f"measurement {k}: y has length {m} but the noise set is {noise.dim}-D")
+    C = default_C if meas.C is None else meas.C
+    if C is None:
+        if m != n:
+            raise ValueError(f"measurement {k}: y has length {m} != state dimension {n}; pass C ({m} x {n})")
+        return y, noise, np.eye(n)
+    return y, noise, as_matrix(C, m, n, f"measurement {k}: C")
+
+
+def _as_sequence(measurements: Any) -> Sequence[Any]:
+    if _is_single(measurements):
+        return [measurements]
+    if not isinstance(measurements, (list, tuple)):
+        raise TypeError(
+            f"measurements must be a Measurement, a (y, noise[, C]) tuple or a list of them, "
+            f"got {type(measurements).__name__}"
+        )
+    return measurements
+
+
+def measurement_constraints(
+    measurements: Measurements, n: int, default_C: ArrayLike | None = None
+) -> list[Constraint | AffineEquality]:
+    """The constraints in ``R^n`` of one measurement or a list of them.
+
+    ``default_C`` is the output matrix of the measurements given without one.
+    A flat noise set adds the exact :class:`~setmem.constraints.AffineEquality`.
+    """
+    parts: list[Constraint | AffineEquality] = []
+    for k, meas in enumerate(_as_sequence(measurements)):
+        y, noise, C = _validated(meas, n, k, default_C)
+        eq = AffineEquality.of_measurement(y, noise, C)
+        parts.append(Constraint.from_measurement(y, noise, C))
+        if eq is not None:
+            parts.append(eq)
+    if not parts:
+        raise ValueError("need at least one measurement")
+    return parts

@@ -1,0 +1,293 @@
+"""Outer ellipsoids of sums, intersections and filter steps: the public operations.
+
+Every function returns an :class:`~setmem.Ellipsoid` that is guaranteed to
+contain the exact set, with ``method`` (keyword-only, :data:`setmem.METHODS`)
+
+- ``"sdp"``: the minimum-volume bound of the S-procedure (:mod:`setmem.sdp`),
+  all sets at once, certified from the solver's multipliers;
+- ``"volume"``: the closed-form family with the determinant-optimal parameter;
+- ``"trace"``: the closed-form family with the trace-optimal parameter;
+
+and, for :func:`predict_update` only, ``"fused"``: the same one-SDP step as
+``"sdp"``, named for what it does.
+
+With more than two sets the closed forms are applied pairwise, left to right.
+When an SDP is not solved to optimality the closed form (``"volume"``) is
+returned instead, with a :class:`~setmem.SolverFallbackWarning` attributed to
+the caller's line.  ``problems`` (keyword-only) is the
+:class:`~setmem.sdp.SDPProblems` whose SDPs are re-solved; by default each
+thread has its own (:func:`setmem.sdp.thread_problems`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import cast
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._validation import METHODS, STEP_METHODS, FloatArray, as_matrix, check_method, instance
+from .closed_form import intersection_pair, minkowski_pair, restrict_to_affine
+from .constraints import AffineEquality, Constraint
+from .ellipsoid import Ellipsoid
+from .measurements import Measurements, measurement_constraints
+from .sdp import ProblemSource, thread_problems
+from .sdp_route import ball_constraint, sdp_outer_image
+
+__all__ = ["intersection", "minkowski_sum", "predict", "predict_update", "update"]
+
+#: A set this much thinner than the base moves the intersection SDP to a better-scaled frame.
+_THIN_SWITCH = 1e3
+
+Part = Constraint | AffineEquality
+
+
+def _check_ellipsoids(sets: Sequence[Ellipsoid], name: str = "sets") -> None:
+    if len(sets) < 1:
+        raise ValueError(f"{name}: need at least one ellipsoid")
+    d = None
+    for k, E in enumerate(sets):
+        instance(E, Ellipsoid, f"{name}[{k}]")
+        if d is None:
+            d = E.dim
+        elif E.dim != d:
+            raise ValueError(f"{name}: dimension mismatch, set 0 is {d}-D but set {k} is {E.dim}-D")
+
+
+def _problems(problems: ProblemSource | None) -> ProblemSource:
+    return thread_problems() if problems is None else problems
+
+
+def minkowski_sum(
+    E1: Ellipsoid, E2: Ellipsoid, *more: Ellipsoid, method: str = "sdp", problems: ProblemSource | None = None
+) -> Ellipsoid:
+    """Outer ellipsoid of the Minkowski sum ``E1 + E2 (+ ...)``.
+
+    Parameters
+    ----------
+    E1, E2, *more : Ellipsoid
+        Summands of one dimension ``d`` (flat ones, e.g. points, allowed).
+    method : {"sdp", "volume", "trace"}
+    problems : SDPProblems, optional
+        Owner of the SDPs to re-solve (default: this thread's).
+
+    Returns
+    -------
+    Ellipsoid
+        Contains ``{x_1 + x_2 + ... | x_k in E_k}``.
+    """
+    check_method(method, METHODS)
+    sets = [E1, E2, *more]
+    _check_ellipsoids(sets)
+    if method != "sdp":
+        out = minkowski_pair(E1, E2, method)
+        for E in more:
+            out = minkowski_pair(out, E, method)
+        return out
+    t = cast(FloatArray, sum(E.center for E in sets))
+    frames = [L for L in (E.outer_frame() for E in sets) if L.shape[1] > 0]
+    if len(frames) <= 1:  # at most one non-point summand: the sum is exact
+        return Ellipsoid._trusted(t, cast(FloatArray, sum(E.shape for E in sets)))
+    T = np.hstack(frames)
+    m = T.shape[1]
+    constraints, start = [], 0
+    for L in frames:
+        constraints.append(ball_constraint(m, slice(start, start + L.shape[1])))
+        start += L.shape[1]
+    source = _problems(problems)
+
+    def fallback() -> Ellipsoid:
+        return minkowski_sum(*sets, method="volume")
+
+    return sdp_outer_image(T, t, constraints, fallback, source, z_radius=math.sqrt(len(frames)))
+
+
+def _intersection_sdp(
+    base: Ellipsoid, cons: list[Constraint], fallback: Callable[[], Ellipsoid], problems: ProblemSource
+) -> Ellipsoid:
+    """The intersection SDP, in the base set's own coordinates ``x = c + L u``.
+
+    When another set is much thinner than the base (a pulled-back factor with
+    a singular value above ``_THIN_SWITCH``) the SDP is posed instead in the
+    frame of the closed-form answer, where every set has moderate scale:
+    interior-point solvers stall on data spanning many orders of magnitude.
+    """
+    L = base.outer_frame()
+    if L.shape[1] == 0:
+        return fallback()  # a point: the closed form decides membership exactly
+    m = L.shape[1]
+    pulled = [c.pullback(L, base.center) for c in cons]
+    if max(np.linalg.norm(c.H, 2) for c in pulled) <= _THIN_SWITCH:
+        constraints = [Constraint(np.eye(m), np.zeros(m)), *pulled]
+        return sdp_outer_image(L, base.center, constraints, fallback, problems)
+    R = fallback()  # raises EmptyIntersectionError for disjoint sets
+    LR = R.outer_frame()
+    if LR.shape[1] == 0:
+        return R
+    constraints = [c.pullback(LR, R.center) for c in (Constraint.from_ellipsoid(base), *cons)]
+    return sdp_outer_image(LR, R.center, constraints, lambda: R, problems)
+
+
+def intersection(
+    E1: Ellipsoid, E2: Ellipsoid, *more: Ellipsoid, method: str = "sdp", problems: ProblemSource | None = None
+) -> Ellipsoid:
+    """Outer ellipsoid of ``E1 ∩ E2 (∩ ...)``.
+
+    The SDP takes all sets at once; the closed forms intersect pairwise.
+
+    Raises
+    ------
+    EmptyIntersectionError
+        If the sets are proved to have no common point.
+    """
+    check_method(method, METHODS)
+    sets = [E1, E2, *more]
+    _check_ellipsoids(sets)
+    # the flattest set is the base: it is handled exactly in its own frame
+    flat = [E.eig[0][0] == 0 for E in sets]
+    k = min(range(len(sets)), key=lambda i: sets[i].rank) if any(flat) else 0
+    others = sets[:k] + sets[k + 1 :]
+    parts: list[Part] = [Constraint.from_ellipsoid(E) for E in others]
+    if any(flat):
+        parts += [eq for eq in (AffineEquality.of_ellipsoid(E) for E in others) if eq is not None]
+    return _intersect(sets[k], parts, method, _problems(problems))
+
+
+def _intersect(base: Ellipsoid, parts: Sequence[Part], method: str, problems: ProblemSource) -> Ellipsoid:
+    """``base ∩ parts``: affine equalities first (exactly), then the constraints."""
+    quads = []
+    for p in parts:
+        if isinstance(p, AffineEquality):
+            base = restrict_to_affine(base, p)
+        else:
+            quads.append(p)
+    if not quads:
+        return base
+
+    def pairwise(criterion: str) -> Ellipsoid:
+        out = base
+        for q in quads:
+            out = intersection_pair(out, q, criterion)
+        return out
+
+    if method != "sdp":
+        return pairwise(method)
+    return _intersection_sdp(base, quads, lambda: pairwise("volume"), problems)
+
+
+def _dynamics(
+    E: Ellipsoid, disturbance: Ellipsoid, A: ArrayLike | None, B: ArrayLike | None
+) -> tuple[FloatArray, FloatArray]:
+    n = E.dim
+    Am = np.eye(n) if A is None else as_matrix(A, n, n, "A")
+    instance(disturbance, Ellipsoid, "disturbance")
+    if B is None:
+        if disturbance.dim != n:
+            raise ValueError(
+                f"the disturbance set is {disturbance.dim}-D but the state is {n}-D; "
+                f"pass B ({n} x {disturbance.dim})"
+            )
+        return Am, np.eye(n)
+    return Am, as_matrix(B, n, disturbance.dim, "B")
+
+
+def predict(
+    E: Ellipsoid,
+    disturbance: Ellipsoid,
+    A: ArrayLike | None = None,
+    B: ArrayLike | None = None,
+    *,
+    method: str = "sdp",
+    problems: ProblemSource | None = None,
+) -> Ellipsoid:
+    """Outer ellipsoid of the reachable set ``{A x + B w | x in E, w in disturbance}``.
+
+    Parameters
+    ----------
+    E : Ellipsoid, dim n
+    disturbance : Ellipsoid, dim k (``k = n`` when ``B`` is omitted)
+    A : (n, n) array, optional (identity)
+    B : (n, k) array, optional (identity)
+    method : {"sdp", "volume", "trace"}
+    problems : SDPProblems, optional
+    """
+    check_method(method, METHODS)
+    _check_ellipsoids([E], "E")
+    Am, Bm = _dynamics(E, disturbance, A, B)
+    return minkowski_sum(E.affine(Am), disturbance.affine(Bm), method=method, problems=problems)
+
+
+def update(
+    E: Ellipsoid,
+    measurements: Measurements,
+    *,
+    C: ArrayLike | None = None,
+    method: str = "sdp",
+    problems: ProblemSource | None = None,
+) -> Ellipsoid:
+    """Outer ellipsoid of ``E ∩ {x | y_j - C_j x in noise_j}`` over all measurements.
+
+    ``measurements`` is a :class:`~setmem.Measurement` / ``(y, noise[, C])``
+    tuple, or a list of them; each ``C_j`` may be rectangular (``m x n``);
+    ``C`` is the output matrix of the measurements given without one.
+    """
+    check_method(method, METHODS)
+    _check_ellipsoids([E], "E")
+    return _intersect(E, measurement_constraints(measurements, E.dim, C), method, _problems(problems))
+
+
+def predict_update(
+    E: Ellipsoid,
+    disturbance: Ellipsoid,
+    measurements: Measurements,
+    A: ArrayLike | None = None,
+    B: ArrayLike | None = None,
+    *,
+    C: ArrayLike | None = None,
+    method: str = "sdp",
+    problems: ProblemSource | None = None,
+) -> Ellipsoid:
+    """Fused step: outer ellipsoid of ``(A E + B W) ∩ M_1 ∩ ... ∩ M_k`` from one SDP.
+
+    The S-procedure runs on ``z = (u_E, u_W)`` (``x+ = A(c_E + L_E u_E) +
+    B(c_W + L_W u_W)``) with the measurement constraints pulled back to ``z``,
+    so the predicted set is never replaced by an outer ellipsoid before the
+    update: the answer is never larger than :func:`predict` then
+    :func:`update`.  ``method="sdp"`` and ``"fused"`` both mean this one
+    SDP; with ``"volume"``/``"trace"`` the two closed-form steps are chained.
+    ``C`` is the output matrix of measurements given without one.
+    """
+    method = "sdp" if check_method(method, STEP_METHODS) == "fused" else method
+    _check_ellipsoids([E], "E")
+    Am, Bm = _dynamics(E, disturbance, A, B)
+    quads = measurement_constraints(measurements, E.dim, C)
+    source = _problems(problems)
+    if method != "sdp":
+        return _intersect(predict(E, disturbance, Am, Bm, method=method), quads, method, source)
+
+    def two_steps() -> Ellipsoid:
+        # the two SDP steps (each with its own closed-form fallback): the
+        # fused answer is then never worse than predicting and updating
+        return _intersect(
+            predict(E, disturbance, Am, Bm, method="sdp", problems=source), quads, "sdp", source
+        )
+
+    LE, LW = E.outer_frame(), disturbance.outer_frame()
+    T = np.hstack([Am @ LE, Bm @ LW])
+    t = Am @ E.center + Bm @ disturbance.center
+    m = T.shape[1]
+    if m == 0 or np.linalg.matrix_rank(T) < E.dim or any(isinstance(q, AffineEquality) for q in quads):
+        # a flat prediction, or an exact (flat-noise) measurement: the intersection
+        # route works in the prediction's own frame and applies equalities exactly
+        return two_steps()
+    rE = LE.shape[1]
+    constraints = []
+    if rE:
+        constraints.append(ball_constraint(m, slice(0, rE)))
+    if LW.shape[1]:
+        constraints.append(ball_constraint(m, slice(rE, m)))
+    constraints += [c.pullback(T, t) for c in quads if isinstance(c, Constraint)]
+    name = "predict then update (two SDPs)"
+    return sdp_outer_image(T, t, constraints, two_steps, source, name, math.sqrt(2.0))
