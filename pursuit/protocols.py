@@ -103,9 +103,10 @@ class Filter(Protocol):
     ``estimate`` is the current :class:`setmem.Ellipsoid` (guaranteed to
     contain the truth); ``predict(disturbance)`` grows it by the evader's
     reachable ball; ``update(measurements)`` intersects it with a list of
-    :class:`setmem.Measurement`.  A filter that also has
-    ``predict_update(disturbance, measurements)`` is stepped by that one
-    (fused) call per measurement interval instead.
+    :class:`setmem.Measurement`.  The loop calls ``predict`` then ``update``
+    once per measurement interval; a filter that wants one fused step
+    records the disturbance in ``predict`` and makes the fused call in
+    ``update`` (as :class:`pursuit.filters.FusedFilter` does).
     """
 
     @property
