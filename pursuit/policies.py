@@ -35,7 +35,7 @@ from setmem import Ellipsoid
 
 from ._vocabulary import POLICIES, check_choice, check_speed, check_speeds
 from .cells import FluxMethod, check_flux_method
-from .errors import InvalidConfigurationError, UnboundedCellError
+from .errors import UnboundedCellError
 from .flux_step import FluxStep, broadcast_halfplanes, steer_against
 from .protocols import Decision, Policy
 from .reachable import SafeReachableSet
@@ -205,9 +205,10 @@ class AreaMinimizingPolicy(_SpeedPolicy):
         of shape (m, d) (shared) or (N, m, d), ``h`` of shape (m,) or (N, m).
         Solved by :class:`pursuit.flux_step.FluxStep`.
     fallback : policy, policy name or None
-        Acts for all pursuers when the safe-reachable set is undefined (a
-        pursuer inside the estimate) or unbounded; None raises there
-        (:class:`InvalidConfigurationError`, :class:`UnboundedCellError`).
+        Acts for all pursuers when a pursuer is inside the estimate or the
+        safe-reachable set is unbounded.  None: pursuers inside the estimate
+        head at ``mu`` and the others follow the flux; an unbounded set
+        raises :class:`UnboundedCellError`.
     method : {"explicit", "implicit"}
         Flux formula (:meth:`pursuit.SafeReachableSet.flux`).
 
@@ -248,19 +249,27 @@ class AreaMinimizingPolicy(_SpeedPolicy):
         self.__dict__.update(state, _lock=threading.Lock())
 
     def decide(self, estimate: Ellipsoid, pursuers: np.ndarray) -> Decision:
-        """The area-minimizing step on the cell of all pursuers, or the fallback's."""
+        """The area-minimizing step, or the fallback's where the rule does not apply.
+
+        With a fallback, it acts for all pursuers when one is inside the
+        estimate or the cell is unbounded (the published setting).  Without
+        one, pursuers inside the estimate (which bound nothing) head at
+        ``mu``, staying inside the convex estimate, so the others' step
+        keeps ``dA/dt <= 0``; an unbounded cell raises.
+        """
         P = np.asarray(pursuers, dtype=float)
         cell, inside = outside_cell(estimate, P)
         if cell is not None and cell.bounded and not np.any(inside):
             return Decision(self.velocities(cell), cell, False)
-        if self.fallback is None:
-            if np.any(inside):
-                raise InvalidConfigurationError(
-                    f"pursuer {int(np.argmax(inside))} is inside the estimate, so the safe-reachable set "
-                    "is undefined (give the policy a fallback)"
-                )
+        if self.fallback is not None:
+            return Decision(np.asarray(self.fallback(estimate, P), dtype=float), cell, True)
+        S = SafeReachableSet(estimate, P)  # the pursuers inside bound nothing: zero flux
+        if not S.bounded:
             _unbounded()
-        return Decision(np.asarray(self.fallback(estimate, P), dtype=float), cell, True)
+        U = np.array(self.velocities(S))
+        inside = S.inside
+        U[inside] = steer_against(P[inside] - estimate.center, self._speeds(P.shape[0])[inside])
+        return Decision(U, S, False)
 
     def velocities(self, S: SafeReachableSet) -> np.ndarray:
         """Velocities for an already built :class:`SafeReachableSet`, shape (N, d).

@@ -14,6 +14,7 @@ passed through as keyword arguments.
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -27,11 +28,16 @@ from .errors import InvalidConfigurationError, UnboundedCellError
 
 __all__ = ["SafeReachableSet"]
 
-#: A pursuer whose gauge ``sqrt((p-mu)^T Sigma^-1 (p-mu))`` is below ``1 + INSIDE_RTOL``
-#: is inside or on the estimate and is rejected.
+#: A pursuer whose gauge ``sqrt((p-mu)^T Sigma^-1 (p-mu))`` is at most ``1 + INSIDE_RTOL``
+#: is inside or on the estimate: it imposes no constraint (for ``p`` in ``E``,
+#: ``dist(q, E) <= |q - p|`` for every ``q``) and owns no boundary.
 INSIDE_RTOL = 1e-9
 #: Pursuers closer than ``COINCIDENT_RTOL`` times the configuration's size coincide.
 COINCIDENT_RTOL = 1e-12
+#: Configurations whose size or centre lies outside ``[2^-SCALE_EXPONENT, 2^SCALE_EXPONENT]``
+#: are computed in a shifted frame scaled by a power of two (exact), so that no
+#: square over- or underflows; all others are computed as given.
+SCALE_EXPONENT = 64
 
 
 def _inside_or_on(estimate: Ellipsoid, P: np.ndarray) -> np.ndarray:
@@ -57,6 +63,62 @@ def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     return i, j
 
 
+@dataclass(frozen=True)
+class _Frame:
+    """``x = shift + 2^exponent * x'``: the cell is computed in the primed coordinates.
+
+    The identity (``shift`` None, ``exponent`` 0) for every configuration of
+    ordinary size, so those are computed exactly as given.
+    """
+
+    shift: np.ndarray | None = None
+    exponent: int = 0
+
+    @classmethod
+    def of(cls, estimate: Ellipsoid, P: np.ndarray) -> _Frame:
+        mu = estimate.center
+        spread = max(float(np.abs(P - mu).max(initial=0.0)), float(np.sqrt(max(estimate.eig[0][-1], 0.0))))
+        centre = float(np.abs(mu).max())
+        lo, hi = 2.0**-SCALE_EXPONENT, 2.0**SCALE_EXPONENT
+        if lo <= spread <= hi and centre <= hi:
+            return cls()
+        exponent = int(np.frexp(spread)[1]) if spread > 0 else 0
+        return cls(np.array(mu), exponent)
+
+    @property
+    def identity(self) -> bool:
+        return self.shift is None
+
+    def estimate(self, E: Ellipsoid) -> Ellipsoid:
+        if self.shift is None:
+            return E
+        return Ellipsoid(np.zeros(E.dim), np.ldexp(np.asarray(E.shape), -2 * self.exponent))
+
+    def points_in(self, X: np.ndarray) -> np.ndarray:
+        return X if self.shift is None else np.ldexp(X - self.shift, -self.exponent)
+
+    def points_out(self, X: np.ndarray) -> np.ndarray:
+        return X if self.shift is None else self.shift + np.ldexp(X, self.exponent)
+
+    def scaled(self, x: Any, power: int) -> Any:
+        """``x * 2^(exponent * power)``: a measure (power d) or a flux (power d - 1).
+
+        Raises ``OverflowError`` when a nonzero value leaves the range of
+        normal floats (a volume of 1e450 is not a number we can return).
+        """
+        if self.shift is None:
+            return x
+        with np.errstate(over="ignore", under="ignore"):
+            y = np.ldexp(x, self.exponent * power)
+        lost = (np.abs(y) > np.finfo(float).max) | ((np.abs(y) < np.finfo(float).tiny) & (np.asarray(x) != 0))
+        if np.any(lost):
+            raise OverflowError(
+                f"a measure or flux of this configuration (size 2^{self.exponent}) is outside the range of "
+                "floating-point numbers; rescale the coordinates"
+            )
+        return y
+
+
 class SafeReachableSet:
     """Uncertainty-aware safe-reachable set of an evader known to lie in ``estimate``.
 
@@ -66,8 +128,9 @@ class SafeReachableSet:
         Estimate ``E(mu, Sigma)`` of dimension 2 or 3.  Degenerate shapes are
         allowed; ``Sigma = 0`` gives the ordinary Voronoi cell of ``mu``.
     pursuers : array_like, shape (N, d)
-        Pursuer positions, ``N >= 1``, finite, each strictly outside the
-        estimate, pairwise distinct.
+        Pursuer positions, ``N >= 1``, finite, pairwise distinct.  A pursuer
+        inside or on the estimate (gauge ``<= 1 + INSIDE_RTOL``) imposes no
+        constraint: it owns no boundary and its flux is zero (:attr:`inside`).
     **accuracy
         Accuracy settings of the cell, passed through: in 2-D
         ``gauss_nodes`` and ``subintervals`` (:class:`pursuit.cell2d.Cell2D`),
@@ -82,8 +145,7 @@ class SafeReachableSet:
         Naming the problem: dimension not 2 or 3, wrong array shape, NaN/inf
         entries.
     InvalidConfigurationError
-        A pursuer inside or on the estimate (with its index), or two
-        coincident pursuers (with their indices).  Coincident pursuers are
+        Two coincident pursuers outside the estimate (with their indices):
         rejected rather than merged because the area is not differentiable
         in either of them there (the flux, and hence the policy, would be
         ill-defined).
@@ -91,7 +153,10 @@ class SafeReachableSet:
     Notes
     -----
     ``bounded`` is an exact certificate; when it is False, ``measure`` is
-    ``inf`` and every flux raises :class:`UnboundedCellError`.
+    ``inf`` and every flux raises :class:`UnboundedCellError`.  With every
+    pursuer inside the estimate nothing bounds the set.  Configurations of
+    extreme size (coordinates beyond ``2^+-64``) are computed in a shifted
+    frame scaled by a power of two, so no square over- or underflows.
 
     Examples
     --------
@@ -106,10 +171,23 @@ class SafeReachableSet:
         if not isinstance(estimate, Ellipsoid):
             raise TypeError(f"estimate must be a setmem.Ellipsoid, got {type(estimate).__name__}")
         P = _checked_pursuers(estimate, pursuers)
+        frame = _Frame.of(estimate, P)
+        local = frame.estimate(estimate)
+        P_local = frame.points_in(P)
+        inside = _inside_or_on(local, P_local)
+        inside.flags.writeable = False
+        outside = np.flatnonzero(~inside)
+        _check_distinct(P_local[outside], outside, local)
         self._estimate = estimate
         self._pursuers = P
-        self._cell: Cell
-        self._cell = (Cell2D if estimate.dim == 2 else Cell3D)(estimate, P, **accuracy)
+        self._inside = inside
+        self._frame = frame
+        self._index = outside  # cell pursuer k is pursuer self._index[k]
+        self._cell: Cell | None = None
+        if outside.size:
+            Q = P_local if outside.size == P.shape[0] else np.array(P_local[outside])
+            Q.flags.writeable = False
+            self._cell = (Cell2D if estimate.dim == 2 else Cell3D)(local, Q, **accuracy)
 
     # ------------------------------------------------------------------
     @property
@@ -123,32 +201,43 @@ class SafeReachableSet:
         return self._pursuers
 
     @property
+    def inside(self) -> np.ndarray:
+        """Which pursuers are inside or on the estimate (no constraint), read-only bools, shape (N,)."""
+        return self._inside
+
+    @property
     def dim(self) -> int:
         """Dimension ``d`` (2 or 3)."""
         return self._estimate.dim
 
     @property
-    def cell(self) -> Cell:
-        """The dimension-specific cell (:class:`pursuit.cells.Cell`), for its own settings."""
+    def cell(self) -> Cell | None:
+        """The dimension-specific cell (:class:`pursuit.cells.Cell`) of the pursuers outside the estimate.
+
+        In the frame of the computation (the given one unless the
+        configuration is of extreme size) and with those pursuers only;
+        None when every pursuer is inside the estimate.
+        """
         return self._cell
 
     @property
     def bounded(self) -> bool:
         """True when every direction out of the estimate is bounded by some pursuer."""
-        return bool(self._cell.bounded)
+        return self._cell is not None and bool(self._cell.bounded)
 
     @property
     def measure(self) -> float:
         """Area (2-D) or volume (3-D) of the set; ``inf`` when unbounded."""
-        return float(self._cell.measure) if self.bounded else float("inf")
+        if not self.bounded:
+            return float("inf")
+        assert self._cell is not None
+        return float(self._frame.scaled(float(self._cell.measure), self.dim))
 
     @property
     def area(self) -> float:
         """Area of a 2-D set (``inf`` when unbounded); a 3-D set has :attr:`volume`."""
         if self.dim != 2:
-            raise AttributeError(
-                "a 3-D safe-reachable set has a volume, not an area: use .volume or .measure"
-            )
+            raise AttributeError("a 3-D safe-reachable set has a volume, not an area: use .volume, .measure")
         return self.measure
 
     @property
@@ -161,14 +250,26 @@ class SafeReachableSet:
     @property
     def owners_present(self) -> np.ndarray:
         """Sorted indices of the pursuers owning part of the boundary."""
-        return np.asarray(self._cell.owners_present)
+        if self._cell is None:
+            return np.zeros(0, dtype=int)
+        return self._index[np.asarray(self._cell.owners_present, dtype=int)]
 
-    def _require_bounded(self) -> None:
-        if not self.bounded:
+    def _bounded_cell(self) -> Cell:
+        if not self.bounded or self._cell is None:
             raise UnboundedCellError(
                 "the safe-reachable set is unbounded: its measure is infinite and the flux is undefined; "
                 "add pursuers so that they surround the estimate"
             )
+        return self._cell
+
+    def _full(self, z: np.ndarray) -> np.ndarray:
+        """Fluxes of the cell's pursuers as fluxes of all N pursuers (zero for those inside)."""
+        z = self._frame.scaled(np.asarray(z), self.dim - 1)
+        if self._index.size == self._pursuers.shape[0]:
+            return z
+        out = np.zeros(self._pursuers.shape)
+        out[self._index] = z
+        return out
 
     def flux(self, i: int | None = None, *, method: FluxMethod = "explicit") -> np.ndarray:
         """Area (volume) flux ``dA/dp_i``.
@@ -188,21 +289,24 @@ class SafeReachableSet:
         """
         if i is not None:
             return self.flux_pursuer(i, method=method)
-        self._require_bounded()
-        return np.asarray(self._cell.flux(method=method))
+        return self._full(self._bounded_cell().flux(method=method))
 
     def flux_pursuer(self, i: int, *, method: FluxMethod = "explicit") -> np.ndarray:
         """Flux of one pursuer, shape (d,): integrates only its own boundary piece."""
         N = self._pursuers.shape[0]
         if not (isinstance(i, (int, np.integer)) and -N <= i < N):
             raise ValueError(f"pursuer index must be an integer in [0, {N}), got {i!r}")
-        self._require_bounded()
-        return np.asarray(self._cell.flux_pursuer(int(i) % N, method=method))
+        cell = self._bounded_cell()
+        i = int(i) % N
+        if self._inside[i]:
+            return np.zeros(self.dim)
+        k = int(np.searchsorted(self._index, i))
+        return np.asarray(self._frame.scaled(np.asarray(cell.flux_pursuer(k, method=method)), self.dim - 1))
 
     def flux_center(self, *, method: FluxMethod = "explicit") -> np.ndarray:
         """Centre flux ``dA/dmu``, shape (d,); equals ``-sum_i dA/dp_i`` (Lemma 1)."""
-        self._require_bounded()
-        return np.asarray(self._cell.flux_center(method=method))
+        z = self._bounded_cell().flux_center(method=method)
+        return np.asarray(self._frame.scaled(np.asarray(z), self.dim - 1))
 
     def boundary(self, n: int = 200) -> tuple[np.ndarray, np.ndarray]:
         """About ``n`` points on the boundary and the index of the pursuer owning each.
@@ -212,18 +316,25 @@ class SafeReachableSet:
         points : ndarray, shape (n, d)
         owner : ndarray of int, shape (n,)
         """
-        self._require_bounded()
-        return self._cell.boundary(n)
+        q, owner = self._bounded_cell().boundary(n)
+        return self._frame.points_out(q), self._index[np.asarray(owner, dtype=int)]
 
     def mesh(self) -> BoundaryMesh:
         """The boundary as a simplicial mesh (segments in 2-D, triangles in 3-D) with owners."""
-        self._require_bounded()
-        return self._cell.mesh()
+        m = self._bounded_cell().mesh()
+        if self._frame.identity and self._index.size == self._pursuers.shape[0]:
+            return m
+        return BoundaryMesh(self._frame.points_out(m.vertices), m.elements, self._index[m.owner])
 
     def pieces(self, n: int = 200) -> list[BoundaryPiece]:
         """The boundary split by owner (see :meth:`pursuit.cells.Cell.pieces`)."""
-        self._require_bounded()
-        return self._cell.pieces(n)
+        pieces = self._bounded_cell().pieces(n)
+        if self._frame.identity and self._index.size == self._pursuers.shape[0]:
+            return pieces
+        return [
+            replace(p, owner=int(self._index[p.owner]), vertices=self._frame.points_out(p.vertices))
+            for p in pieces
+        ]
 
     def plot(self, ax: Any = None, velocities: np.ndarray | None = None) -> Any:
         """Draw the set (:func:`pursuit.plot.plot_cell`; the plotting layer is imported here, lazily)."""
@@ -236,7 +347,7 @@ class SafeReachableSet:
 
 
 def _checked_pursuers(estimate: Ellipsoid, pursuers: Any) -> np.ndarray:
-    """Pursuers as a read-only (N, d) float array; every problem named (class doc)."""
+    """Pursuers as a read-only (N, d) float array; wrong shapes and non-finite entries named."""
     d = estimate.dim
     if d not in (2, 3):
         raise ValueError(f"the estimate must be 2-D or 3-D, got dimension {d}")
@@ -248,16 +359,17 @@ def _checked_pursuers(estimate: Ellipsoid, pursuers: Any) -> np.ndarray:
     if not np.isfinite(P).all():
         bad = ~np.all(np.isfinite(P), axis=1)
         raise ValueError(f"pursuer {int(np.argmax(bad))} has NaN or infinite coordinates")
-    inside = _inside_or_on(estimate, P)
-    if inside.any():
-        k = int(np.argmax(inside))
-        raise InvalidConfigurationError(f"pursuer {k} at {P[k].tolist()} is inside or on the estimate")
-    if P.shape[0] > 1:
-        size = float(np.abs(P - estimate.center).max()) + float(np.sqrt(max(estimate.eig[0][-1], 0.0)))
-        i, j = _pairs(P.shape[0])  # the N (N - 1) / 2 pairwise distances, vectorised
-        gap = np.sqrt(((P[i] - P[j]) ** 2).sum(axis=1))
-        if gap.min() <= COINCIDENT_RTOL * size:
-            k = int(np.argmin(gap))  # the first closest pair, as (i, j) with i < j
-            raise InvalidConfigurationError(f"pursuers {int(i[k])} and {int(j[k])} coincide")
     P.flags.writeable = False
     return P
+
+
+def _check_distinct(P: np.ndarray, index: np.ndarray, estimate: Ellipsoid) -> None:
+    """Raise if two of the pursuers ``P`` (the original ``index``) coincide."""
+    if P.shape[0] < 2:
+        return
+    size = float(np.abs(P - estimate.center).max()) + float(np.sqrt(max(estimate.eig[0][-1], 0.0)))
+    i, j = _pairs(P.shape[0])  # the N (N - 1) / 2 pairwise distances, vectorised
+    gap = np.sqrt(((P[i] - P[j]) ** 2).sum(axis=1))
+    if gap.min() <= COINCIDENT_RTOL * size:
+        k = int(np.argmin(gap))  # the first closest pair, as (i, j) with i < j
+        raise InvalidConfigurationError(f"pursuers {int(index[i[k]])} and {int(index[j[k]])} coincide")

@@ -18,6 +18,8 @@ __all__ = ["voronoi_facets"]
 FACET_RTOL = 1e-9
 #: The facet normals surround the origin when every hull plane is this far beyond it.
 SURROUND_ATOL = 1e-12
+#: A pursuer within this (relative) distance of ``mu`` is at ``mu``.
+AT_MU_RTOL = 1e-14
 
 
 def _surrounded(A: np.ndarray) -> bool:
@@ -79,6 +81,9 @@ def voronoi_facets(mu: np.ndarray, P: np.ndarray) -> tuple[bool, np.ndarray, np.
         Length (2-D) or area (3-D) of the facet shared with each pursuer (0 if none).
     centroid : ndarray, shape (N, d)
         Centroid of each facet (``mu`` where there is none).
+
+    A pursuer at ``mu`` bounds nothing (measure 0, centroid ``mu``: the
+    move-to-centroid step keeps it there); the cell is that of the others.
     """
     from scipy.spatial import HalfspaceIntersection
 
@@ -89,11 +94,13 @@ def voronoi_facets(mu: np.ndarray, P: np.ndarray) -> tuple[bool, np.ndarray, np.
     b = 0.5 * (np.sum(P * P, axis=1) - mu @ mu)  # A x <= b  <=>  closer to mu than to p_i
     measure = np.zeros(N)
     centroid = np.tile(mu, (N, 1))
-    if not _surrounded(A):
+    # a pursuer at mu ties with it everywhere: it bounds nothing and shares no facet
+    at_mu = np.sqrt((A * A).sum(axis=1)) <= AT_MU_RTOL * (1.0 + float(np.abs(P).max()))
+    if not _surrounded(A[~at_mu]):
         return False, measure, centroid
-    V = HalfspaceIntersection(np.column_stack([A, -b]), mu).intersections
+    V = HalfspaceIntersection(np.column_stack([A[~at_mu], -b[~at_mu]]), mu).intersections
     size = 1.0 + float(np.abs(V).max())
-    for i in range(N):
+    for i in np.flatnonzero(~at_mu):
         nrm = np.linalg.norm(A[i])
         pts = V[np.abs(V @ A[i] - b[i]) <= FACET_RTOL * nrm * size]
         facet = _facet_2d(pts) if d == 2 else _facet_3d(pts, A[i] / nrm)

@@ -14,7 +14,6 @@ from pursuit import (
     AreaMinimizingPolicy,
     FluxStep,
     InfeasibleStepError,
-    InvalidConfigurationError,
     PointVoronoiPolicy,
     PurePursuitPolicy,
     SafeReachableSet,
@@ -280,9 +279,10 @@ def test_area_min_falls_back_when_a_pursuer_is_inside_the_estimate():
     assert d.fallback
     np.testing.assert_array_equal(d.cell.pursuers, P[1:])  # the cell of the pursuers outside
     np.testing.assert_allclose(d.velocities, PointVoronoiPolicy(1.0)(E, P), atol=1e-12)
-    # without a fallback the policy says why it is undefined
-    with pytest.raises(InvalidConfigurationError, match="pursuer 0 is inside"):
-        AreaMinimizingPolicy()(E, P)
+    # without a fallback the inside pursuer (which bounds nothing) heads at mu, the others follow the flux
+    U = AreaMinimizingPolicy()(E, P)
+    np.testing.assert_allclose(U[0], -P[0] / np.linalg.norm(P[0]))
+    np.testing.assert_allclose(U[1:], AreaMinimizingPolicy()(E, P[1:]))
 
 
 def test_unbounded_decision_keeps_the_unbounded_cell():
