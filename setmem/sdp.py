@@ -27,6 +27,14 @@ multipliers: at the optimum it equals the SDP's ellipsoid, and a solver that
 stops at its tolerance can only make it slightly larger, never wrong.
 ``kappa < 0`` certifies that the constraints have no common point.
 
+**Conditioning.**  The problem is the same in every affine frame of ``z``
+and for every positive scaling of the constraints, so badly scaled data
+(near-exact sensors, nearly tangent sets) are re-posed where the
+S-procedure ellipsoid of a guess of the multipliers is the unit ball, and
+re-solved from the last iterate when a solve stalls
+(:func:`setmem.sdp_route.conditioned_solve`); the certificate is rebuilt in
+that frame with the rounding of the pulled-back constraints allowed for.
+
 Each problem is built once per size ``(m, r, K)`` with cvxpy ``Parameter``s
 (it is DPP) and re-solved.
 

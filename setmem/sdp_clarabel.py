@@ -275,10 +275,11 @@ class FastOuterImageSDP:
         except (ValueError, RuntimeError, TypeError) as exc:  # bad data reported by the bindings
             return SDPResult(f"solver_error: {exc}", None)
         status = clarabel_status(solution.status)
+        tau = np.asarray(solution.x, dtype=float)[self._map.tau_cols]
+        finite = bool(np.all(np.isfinite(tau))) and len(tau) == self.K
         if status not in _SOLUTION_PRESENT:
-            return SDPResult(status, None)
-        x = np.asarray(solution.x, dtype=float)
-        tau = x[self._map.tau_cols]
-        if not np.all(np.isfinite(tau)):
+            # no solution, but the last iterate: a starting frame for a re-solve
+            return SDPResult(status, None, np.maximum(tau, 0.0) if finite else None)
+        if not finite:
             return SDPResult(f"solver_error: non-finite multipliers ({status})", None)
         return SDPResult(status, np.maximum(tau, 0.0))

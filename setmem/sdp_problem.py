@@ -58,15 +58,32 @@ class SDPResult:
         cvxpy status string.
     tau : ndarray or None, shape (K,)
         S-procedure multipliers (clipped at 0) if the solver returned any.
+    iterate : ndarray or None, shape (K,)
+        The multipliers of the solver's last iterate (clipped at 0) when it
+        stopped without a solution (a numerical failure): no optimality
+        claim, but like any ``tau >= 0`` a valid certificate, and the frame
+        of a re-solve (:func:`setmem.sdp_route.conditioned_solve`).
     """
 
     status: str
     tau: FloatArray | None
+    iterate: FloatArray | None = None
 
     @property
     def optimal(self) -> bool:
         """True only for a solve certified optimal (``"optimal"``)."""
         return self.status == cp.OPTIMAL
+
+    @property
+    def multipliers(self) -> FloatArray | None:
+        """``tau`` if the solver returned a solution, else the last ``iterate`` (or ``None``)."""
+        return self.tau if self.tau is not None else self.iterate
+
+    def scaled(self, alpha: FloatArray) -> SDPResult:
+        """The result for the constraints ``f_k`` of a problem solved with ``alpha_k f_k``."""
+        tau = None if self.tau is None else alpha * self.tau
+        iterate = None if self.iterate is None else alpha * self.iterate
+        return SDPResult(self.status, tau, iterate)
 
 
 class OuterImageSDP:
