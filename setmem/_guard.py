@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -9,7 +11,7 @@ from ._tolerances import guard_delta
 from ._validation import FloatArray
 from .ellipsoid import Ellipsoid
 
-__all__ = ["guarded"]
+__all__ = ["guarded", "guarded_sum"]
 
 
 def guarded(
@@ -43,11 +45,34 @@ def guarded(
         S = np.array(Q, dtype=float)  # a private copy, modified in place
         c = np.array(center, dtype=float)
     d = S.shape[0]
-    tr = float(S.trace() if trace is None else trace)
-    cs = float(np.abs(c).max()) if center_scale is None else center_scale
-    delta = guard_delta(d, tr, cs)
-    if basis is None:
-        S.flat[:: d + 1] += delta
-    else:
-        S += delta * (basis @ basis.T)
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported below
+        tr = float(S.trace() if trace is None else trace)
+        cs = float(np.abs(c).max()) if center_scale is None else center_scale
+        delta = guard_delta(d, tr, cs) if np.isfinite(tr) else math.inf
+        if basis is None:
+            S.flat[:: d + 1] += delta
+        else:
+            S += delta * (basis @ basis.T)
+    if not (np.all(np.isfinite(S)) and np.all(np.isfinite(c))):
+        raise ValueError("the outer bound overflows (non-finite centre or shape): rescale the problem")
     return Ellipsoid._trusted(c, S, copy=False, symmetric=symmetric)
+
+
+def guarded_sum(center: FloatArray, Q: FloatArray, frame: FloatArray, center_scale: float) -> Ellipsoid:
+    """``E(center, Q)`` for a sum or image computed in floating point (``Q`` exact in exact arithmetic).
+
+    The shape and centre of ``A c + B W`` or ``E + {p}`` are exact formulas,
+    but their floats are rounded, so they get the same guard as every other
+    outer bound: ``center_scale`` bounds the terms the centre was summed from
+    (e.g. ``max |A| |c|``).  ``frame`` (``(d, k)``) spans the set's directions:
+    with ``k < d`` the set is flat in exact arithmetic and is guarded on that
+    range (it stays flat; its hull carries the allowance of
+    :meth:`Ellipsoid.gauge`); otherwise everywhere, since a thin axis rounded
+    below the rank tolerance is still a real axis of the exact set.
+    """
+    d, k = frame.shape
+    basis = None
+    if k < d:
+        U = np.linalg.svd(frame, full_matrices=False)[0] if k else np.zeros((d, 0))
+        basis = U[:, :k]
+    return guarded(center, Q, basis=basis, center_scale=center_scale)

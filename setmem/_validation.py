@@ -75,6 +75,17 @@ def instance(obj: Any, cls: type, name: str) -> Any:
     return obj
 
 
+def _real(x: Any, name: str) -> FloatArray:
+    """``x`` as a float array; complex, string and object data are a ``TypeError`` naming ``name``."""
+    raw = np.asarray(x)
+    if raw.dtype.kind not in "biuf":
+        what = {"c": "complex", "U": "string", "S": "bytes", "O": "object"}.get(
+            raw.dtype.kind, str(raw.dtype)
+        )
+        raise TypeError(f"{name} must be real numbers, got {what} data (dtype {raw.dtype})")
+    return np.asarray(raw, dtype=float)
+
+
 def _finite(arr: FloatArray, name: str) -> None:
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} contains NaN or infinite entries")
@@ -82,7 +93,7 @@ def _finite(arr: FloatArray, name: str) -> None:
 
 def as_vector(x: ArrayLike, name: str, dim: int | None = None) -> FloatArray:
     """A finite 1-D float vector (of length ``dim`` if given)."""
-    arr = np.asarray(x, dtype=float)
+    arr = _real(x, name)
     if arr.ndim != 1:
         raise ValueError(f"{name} must be a 1-D vector, got an array of shape {arr.shape}")
     if dim is not None and arr.shape[0] != dim:
@@ -93,7 +104,7 @@ def as_vector(x: ArrayLike, name: str, dim: int | None = None) -> FloatArray:
 
 def as_matrix(M: ArrayLike, rows: int | None, cols: int | None, name: str) -> FloatArray:
     """A finite 2-D float matrix of shape ``(rows, cols)`` (``None``: any size)."""
-    arr = np.asarray(M, dtype=float)
+    arr = _real(M, name)
     if (
         arr.ndim != 2
         or (rows is not None and arr.shape[0] != rows)
@@ -107,7 +118,7 @@ def as_matrix(M: ArrayLike, rows: int | None, cols: int | None, name: str) -> Fl
 
 def as_points(x: ArrayLike, dim: int, name: str = "x") -> tuple[FloatArray, bool]:
     """Rows ``(m, dim)`` of finite points, and whether a single point ``(dim,)`` was given."""
-    X = np.asarray(x, dtype=float)
+    X = _real(x, name)
     single = X.ndim == 1
     X = np.atleast_2d(X)
     if X.ndim != 2 or X.shape[1] != dim:
@@ -121,16 +132,16 @@ def as_shape(shape: ArrayLike, d: int) -> tuple[FloatArray, Eig]:
 
     Errors name the defect: size, NaN/inf entries, asymmetry, or a negative eigenvalue.
     """
-    Q = np.asarray(shape, dtype=float)
+    Q = _real(shape, "shape")
     if Q.shape != (d, d):
         raise ValueError(f"shape must be a ({d}, {d}) matrix to match the centre, got {Q.shape}")
     if not np.all(np.isfinite(Q)):
         raise ValueError("shape contains NaN or infinite entries")
     scale = float(np.max(np.abs(Q))) if Q.size else 0.0
-    asym = float(np.max(np.abs(Q - Q.T)))
-    if asym > SYMMETRY_RTOL * max(scale, 1e-300):
-        raise ValueError(f"shape must be symmetric (max |Q - Q^T| = {asym:.3g})")
-    Q = 0.5 * (Q + Q.T)
+    asym = float(np.max(np.abs(0.5 * Q - 0.5 * Q.T)))  # halves first: no overflow near 1e308
+    if asym > 0.5 * SYMMETRY_RTOL * max(scale, 1e-300):
+        raise ValueError(f"shape must be symmetric (max |Q - Q^T| = {2 * asym:.3g})")
+    Q = 0.5 * Q + 0.5 * Q.T
     w, V = np.linalg.eigh(Q)
     wmax = max(float(w[-1]), 0.0)
     if w[0] < -PSD_RTOL * max(wmax, float(np.max(np.abs(w)))):
@@ -144,6 +155,8 @@ def finite_nonnegative(value: Any, name: str) -> float:
     """A finite scalar ``>= 0`` as a float."""
     if np.ndim(value) != 0:
         raise ValueError(f"{name} must be a scalar, got shape {np.shape(value)}")
+    if isinstance(value, (str, bytes)) or np.iscomplexobj(value):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
     v = float(value)
     if not math.isfinite(v) or v < 0:
         raise ValueError(f"{name} must be finite and >= 0, got {value!r}")

@@ -34,17 +34,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._guard import guarded
-from ._tolerances import (
-    AFFINE_RTOL,
-    EPS,
-    K_ROUNDING,
-    POINT_MEMBERSHIP_TOL,
-    STRIP_LAMBDA_GAP,
-    rank_tolerance,
-)
+from ._guard import guarded, guarded_sum
+from ._tolerances import EPS, K_ROUNDING, POINT_MEMBERSHIP_TOL, STRIP_LAMBDA_GAP
 from ._validation import FloatArray, check_method
-from .constraints import AffineEquality, Constraint
+from .affine import restrict_to_affine
+from .constraints import Constraint
 from .ellipsoid import Ellipsoid
 from .errors import EmptyIntersectionError
 
@@ -135,15 +129,16 @@ def minkowski_pair(E1: Ellipsoid, E2: Ellipsoid, criterion: str = "volume") -> E
     c = E1.center + E2.center
     Q1, Q2 = E1.shape, E2.shape
     t1, t2 = Q1.trace(), Q2.trace()  # PSD: a zero trace is a point
-    if t2 == 0.0:
-        return Ellipsoid._trusted(c, Q1)
-    if t1 == 0.0:
-        return Ellipsoid._trusted(c, Q2)
+    cs = max(map(abs, E1.center.tolist() + E2.center.tolist()))  # plain floats: faster for d <= 3
+    if t1 == 0.0 or t2 == 0.0:  # a point summand: the sum is exact, up to the rounding of c
+        F = E1 if t2 == 0.0 else E2
+        return guarded_sum(c, F.shape, F.outer_frame(), cs)
     p = (t1 / t2) ** 0.5 if criterion == "trace" else minkowski_parameter(Q1, Q2, criterion)
     a, b = 1.0 + 1.0 / p, 1.0 + p
-    cs = max(map(abs, E1.center.tolist() + E2.center.tolist()))  # plain floats: faster for d <= 3
     # a Q1 + b Q2 is exactly symmetric (entrywise operations on symmetric matrices)
-    return guarded(c, a * Q1 + b * Q2, trace=a * t1 + b * t2, fresh=True, center_scale=cs, symmetric=True)
+    with np.errstate(over="ignore", invalid="ignore"):  # guarded() reports overflow
+        S = a * Q1 + b * Q2
+    return guarded(c, S, trace=a * t1 + b * t2, fresh=True, center_scale=cs, symmetric=True)
 
 
 # ----------------------------------------------------------------------------
@@ -264,50 +259,3 @@ def intersection_pair(E: Ellipsoid, other: Ellipsoid | Constraint, criterion: st
     offset, shape = pencil.member(lam)
     basis = None if pencil.r == E.dim else E.eig[1][:, E.eig[0] > 0]
     return guarded(E.center + offset, shape, basis)
-
-
-def restrict_to_affine(E: Ellipsoid, eq: AffineEquality) -> Ellipsoid:
-    """``E ∩ {x | M x = b}`` exactly (a flat ellipsoid), for an :class:`AffineEquality`.
-
-    With ``E = {c + L u | |u| <= 1}``, ``A = M L`` and the minimum-norm
-    solution ``u0 = A^+ (b - M c)``, the solutions are ``u = u0 + N w``
-    (``N`` a basis of the null space of ``A``, orthogonal to ``u0``), so
-    ``|u|^2 = |u0|^2 + |w|^2`` and the intersection is
-    ``E(c + L u0, rho^2 (L N)(L N)^T)`` with ``rho^2 = 1 - |u0|^2``.
-
-    Raises
-    ------
-    EmptyIntersectionError
-        If ``rho^2 < 0`` or the plane misses the affine hull of ``E``.
-    """
-    L = E.outer_frame()
-    rhs = eq.b - eq.M @ E.center
-    scale = float(np.abs(eq.b).max(initial=0.0)) + float(np.abs(eq.M).max(initial=0.0)) * (
-        float(np.abs(E.center).max()) + float(np.sqrt(E.eig[0][-1]))
-    )
-    if L.shape[1] == 0:
-        if np.abs(rhs).max(initial=0.0) > AFFINE_RTOL * max(scale, 1e-300):
-            raise EmptyIntersectionError("the point does not satisfy the equality constraint")
-        return E
-    A = eq.M @ L
-    U, S, Vt = np.linalg.svd(A, full_matrices=True)
-    rank = int(np.sum(S > rank_tolerance(S[0] if len(S) else 0.0, max(A.shape))))
-    g = U.T @ rhs
-    if np.abs(g[rank:]).max(initial=0.0) > AFFINE_RTOL * max(scale, 1e-300):
-        raise EmptyIntersectionError("the affine constraint misses the set's affine hull")
-    u0 = Vt[:rank].T @ (g[:rank] / S[:rank])
-    rho2 = 1.0 - float(u0 @ u0)
-    if rho2 < -AFFINE_RTOL:
-        raise EmptyIntersectionError(f"the affine constraint misses the set (|u0|^2 - 1 = {-rho2:.3g})")
-    LN = L @ Vt[rank:].T
-    # rounding allowance of rho^2 (it is 1 minus a computed square)
-    rho2 = max(rho2, 0.0) + K_ROUNDING * EPS
-    return guarded(E.center + L @ u0, rho2 * (LN @ LN.T), basis=_orthonormal(LN))
-
-
-def _orthonormal(M: FloatArray) -> FloatArray:
-    """An orthonormal basis of the column space of ``M`` (``(n, k)``)."""
-    if M.shape[1] == 0:
-        return M
-    U, S, _ = np.linalg.svd(M, full_matrices=False)
-    return U[:, S > rank_tolerance(S[0], max(M.shape))]

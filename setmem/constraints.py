@@ -25,13 +25,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ._tolerances import rank_tolerance
+from ._tolerances import EPS, hull_allowance, hull_tilt, rank_tolerance
 from ._validation import FloatArray
 
 if TYPE_CHECKING:
     from .ellipsoid import Ellipsoid
 
-__all__ = ["AffineEquality", "Constraint", "inverse_sqrt_factor"]
+__all__ = ["AffineEquality", "Constraint", "flat_slack", "inverse_sqrt_factor"]
 
 
 def inverse_sqrt_factor(w: FloatArray, V: FloatArray) -> FloatArray:
@@ -100,17 +100,44 @@ class AffineEquality:
 
     M: FloatArray
     b: FloatArray
+    #: ``|M x - b|`` a point of the flat set may show (its hull allowance and the rounding of ``b``)
+    slack: float = 0.0
 
     @classmethod
     def of_ellipsoid(cls, E: Ellipsoid) -> AffineEquality | None:
         """The affine hull of a flat ``E``, or ``None`` if ``E`` is full-dimensional."""
         w, V = E.eig
         N = V[:, w == 0]
-        return None if N.shape[1] == 0 else cls(N.T, N.T @ E.center)
+        if N.shape[1] == 0:
+            return None
+        slack = flat_slack(E) + 2.0 * E.dim * EPS * float(np.abs(E.center).sum())
+        return cls(N.T, N.T @ E.center, slack)
 
     @classmethod
     def of_measurement(cls, y: FloatArray, noise: Ellipsoid, C: FloatArray) -> AffineEquality | None:
         """``N_v^T (y - v0 - C x) = 0`` for a flat noise set, or ``None``."""
         w, V = noise.eig
         N = V[:, w == 0]
-        return None if N.shape[1] == 0 else cls(N.T @ C, N.T @ (y - noise.center))
+        if N.shape[1] == 0:
+            return None
+        r = y - noise.center
+        # rounding of b = N^T r (none for a point noise set centred at 0: N = I, r = y)
+        exact = not np.any(noise.center) and np.all(np.count_nonzero(N, axis=0) == 1)
+        rounding = 0.0 if exact else 2.0 * len(y) * EPS * float(np.abs(y).sum() + np.abs(noise.center).sum())
+        return cls(N.T @ C, N.T @ r, flat_slack(noise) + rounding)
+
+
+def flat_slack(E: Ellipsoid) -> float:
+    """How far a point of a flat ``E`` may be off its computed hull (0 if ``E`` is full-dimensional).
+
+    :func:`setmem._tolerances.hull_allowance` at the set's extent: the rounding
+    of the centre and the offsets, and the eigen-solver's tilt over the size.
+    """
+    w = E.eig[0]
+    kept = w[w > 0]
+    if kept.size == len(w):
+        return 0.0
+    size = float(np.sqrt(w[-1]))
+    cs = float(np.abs(E.center).max())
+    tilt = hull_tilt(w[-1], float(kept.min()) if kept.size else 0.0, E.dim)
+    return hull_allowance(size, cs, cs + size, tilt, size)

@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike
 from scipy import special, stats
 
 from . import projection, sampling
-from ._tolerances import EPS, HULL_EPS, rank_tolerance
+from ._tolerances import off_hull, rank_tolerance
 from ._validation import (
     PROJECTION_METHODS,
     Eig,
@@ -119,6 +119,10 @@ class Ellipsoid:
         """Euclidean ball ``{x | |x - center| <= radius}``."""
         c = as_vector(center, "center")
         r = finite_nonnegative(radius, "radius")
+        if (r > 0.0 and r * r < np.finfo(float).tiny) or not math.isfinite(r * r):
+            raise ValueError(
+                f"radius {radius!r} cannot be stored: its square (the shape) under- or overflows"
+            )
         return cls(c, (r * r) * np.eye(c.shape[0]))
 
     @classmethod
@@ -186,9 +190,10 @@ class Ellipsoid:
     @property
     def volume(self) -> float:
         """Lebesgue measure ``omega_d sqrt(det Q)`` (area in 2-D); 0 if degenerate."""
-        d = self.dim
-        unit_ball = math.pi ** (d / 2) / special.gamma(d / 2 + 1)
-        return float(unit_ball * math.sqrt(max(float(np.prod(self.eig[0])), 0.0)))
+        w, d = self.eig[0], self.dim  # in logs: the product of eigenvalues under/overflows at extreme scales
+        log_vol = 0.5 * float(np.log(np.maximum(w, 1e-300)).sum()) - float(special.gammaln(d / 2 + 1))
+        log_vol += 0.5 * d * math.log(math.pi)
+        return 0.0 if w[0] <= 0.0 else (math.exp(log_vol) if log_vol < 709.0 else math.inf)
 
     def outer_frame(self) -> FloatArray:
         """``L`` (``(d, r)``) with ``c + L B`` a (tight) superset of the set, ``r`` its rank.
@@ -220,13 +225,9 @@ class Ellipsoid:
         w, V = self.eig
         Z = (X - self._center) @ V
         pos = w > 0
-        g2 = np.sum(Z[:, pos] ** 2 / w[pos], axis=1)
-        if not np.all(pos):
-            # off-hull offsets, relative to the set's size (round-off allowance)
-            size = math.sqrt(float(w[-1])) if w[-1] > 0 else 0.0
-            scale = size + float(np.max(np.abs(self._center))) + np.max(np.abs(X), axis=1)
-            off = np.sqrt(np.sum(Z[:, ~pos] ** 2, axis=1))
-            g2 = np.where(off > HULL_EPS * EPS * scale, np.inf, g2)
+        g2 = np.sum((Z[:, pos] / np.sqrt(w[pos])) ** 2, axis=1)  # scaled before squaring: no underflow
+        if not np.all(pos):  # off the hull by more than its round-off allowance: outside
+            g2 = np.where(off_hull(Z, w, pos, self._center, X), np.inf, g2)
         g = np.sqrt(g2)
         return float(g[0]) if single else g
 

@@ -66,6 +66,8 @@ def measurement_list(y: Any, noise: Ellipsoid | None = None, C: ArrayLike | None
         return [Measurement(y, noise, C)]
     if _is_single(y):
         return [y]
+    if _noise_misplaced(y):  # a (y, noise) tuple with a bad noise set is blamed for it
+        _as_sequence(y)
     items = list(y) if isinstance(y, (list, tuple)) else [y]
     if not all(isinstance(m, (Measurement, tuple, list)) for m in items):
         raise TypeError(
@@ -96,9 +98,25 @@ def _validated(
     return y, noise, as_matrix(C, m, n, f"measurement {k}: C")
 
 
+def _noise_misplaced(obj: Any) -> bool:
+    """A ``(y, noise[, C])`` tuple whose noise is not an Ellipsoid (rather than a list of measurements)."""
+    if not (isinstance(obj, tuple) and len(obj) in (2, 3)) or isinstance(
+        obj[1], (Ellipsoid, Measurement, tuple)
+    ):
+        return False
+    try:
+        return np.asarray(obj[0]).dtype.kind in "biuf"  # y is a vector of numbers
+    except (ValueError, TypeError):  # ragged: a list of measurements
+        return False
+
+
 def _as_sequence(measurements: Any) -> Sequence[Any]:
     if _is_single(measurements):
         return [measurements]
+    if _noise_misplaced(measurements):
+        raise TypeError(
+            f"measurement (y, noise[, C]): noise must be an Ellipsoid, got {type(measurements[1]).__name__}"
+        )
     if not isinstance(measurements, (list, tuple)):
         raise TypeError(
             f"measurements must be a Measurement, a (y, noise[, C]) tuple or a list of them, "

@@ -28,8 +28,10 @@ from typing import cast
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ._guard import guarded_sum
 from ._validation import METHODS, STEP_METHODS, FloatArray, as_matrix, check_method, instance
-from .closed_form import intersection_pair, minkowski_pair, restrict_to_affine
+from .affine import restrict_to_affine
+from .closed_form import intersection_pair, minkowski_pair
 from .constraints import AffineEquality, Constraint
 from .ellipsoid import Ellipsoid
 from .measurements import Measurements, measurement_constraints
@@ -81,6 +83,12 @@ def minkowski_sum(
     check_method(method, METHODS)
     sets = [E1, E2, *more]
     _check_ellipsoids(sets)
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflowing sum raises in the guard
+        return _minkowski(sets, method, problems)
+
+
+def _minkowski(sets: list[Ellipsoid], method: str, problems: ProblemSource | None) -> Ellipsoid:
+    E1, E2, *more = sets
     if method != "sdp":
         out = minkowski_pair(E1, E2, method)
         for E in more:
@@ -88,8 +96,10 @@ def minkowski_sum(
         return out
     t = cast(FloatArray, sum(E.center for E in sets))
     frames = [L for L in (E.outer_frame() for E in sets) if L.shape[1] > 0]
-    if len(frames) <= 1:  # at most one non-point summand: the sum is exact
-        return Ellipsoid._trusted(t, cast(FloatArray, sum(E.shape for E in sets)))
+    if len(frames) <= 1:  # at most one non-point summand: the sum is exact up to rounding
+        cs = max(float(np.abs(E.center).max()) for E in sets)
+        frame = frames[0] if frames else np.zeros((len(t), 0))
+        return guarded_sum(t, cast(FloatArray, sum(E.shape for E in sets)), frame, cs)
     T = np.hstack(frames)
     m = T.shape[1]
     constraints, start = [], 0
@@ -216,7 +226,17 @@ def predict(
     check_method(method, METHODS)
     _check_ellipsoids([E], "E")
     Am, Bm = _dynamics(E, disturbance, A, B)
-    return minkowski_sum(E.affine(Am), disturbance.affine(Bm), method=method, problems=problems)
+    AE, BW = E.affine(Am), disturbance.affine(Bm)
+    if not (np.any(AE.shape) and np.any(BW.shape)):
+        # a point estimate or a point disturbance: A c + B W is exact but for rounding, which the
+        # guard covers (the centre from its terms |A||c|, |B||c_W|, the shape from its trace)
+        cs = max(
+            float((np.abs(Am) @ np.abs(E.center)).max()),
+            float((np.abs(Bm) @ np.abs(disturbance.center)).max()),
+        )
+        frame = np.hstack([Am @ E.outer_frame(), Bm @ disturbance.outer_frame()])
+        return guarded_sum(AE.center + BW.center, AE.shape + BW.shape, frame, cs)
+    return minkowski_sum(AE, BW, method=method, problems=problems)
 
 
 def update(

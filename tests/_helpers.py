@@ -383,3 +383,98 @@ def outside_points(E, X, tol):
     idx = np.union1d(bad, sure_out)
     exc = max([float(np.max(ge) - 1.0)] if len(near) else [0.0])
     return idx, exc if len(idx) else 0.0, disagree
+
+
+# ----------------------------------------------------------------------------
+# 60-digit judges (mpmath), for flat sets and dimensions beyond 3
+
+#: digits of the mpmath judges
+MP_DPS = 60
+
+
+def _mp():
+    import mpmath
+
+    mpmath.mp.dps = MP_DPS
+    return mpmath
+
+
+def mp_membership(E, X):
+    """``(g2, off, allowance)`` per point of ``X`` under the float set ``E``, at 60 digits.
+
+    The shape's float entries are taken as exact; its eigen-decomposition is
+    computed at 60 digits (independent of numpy's ``eigh``).  Eigenvalues at or
+    below ``RANK_EPS * d * eps * w_max`` are the flat directions (the package's
+    documented rank rule); ``g2`` is the pseudo-gauge squared on the kept axes,
+    ``off`` the distance from the hull and ``allowance`` the documented hull
+    allowance (``setmem._tolerances.hull_allowance``: rounding of centre and
+    point, eigen-solver tilt of the hull).  A point is in ``E`` when
+    ``g2 <= 1 + tol`` and ``off <= allowance``.  ``X`` rows may be floats or mpf.
+    """
+    from setmem._tolerances import EPS, RANK_EPS, hull_allowance, hull_tilt
+
+    mp = _mp()
+    d = E.dim
+    Q = mp.matrix([[mp.mpf(float(v)) for v in row] for row in E.shape])
+    w, V = mp.eigsy(Q)
+    wl = [w[i] for i in range(d)]
+    wmax = max(wl)
+    thr = RANK_EPS * d * EPS * max(wmax, 0)
+    keep = [i for i in range(d) if wl[i] > thr]
+    c = [mp.mpf(float(v)) for v in E.center]
+    flat = len(keep) < d
+    size = float(mp.sqrt(wmax)) if flat and wmax > 0 else 0.0
+    tilt = hull_tilt(float(wmax), float(min(wl[i] for i in keep)), d) if flat and keep else 0.0
+    out = []
+    for x in X:
+        r = [mp.mpf(x[j]) - c[j] for j in range(d)]
+        z = [mp.fsum(V[j, i] * r[j] for j in range(d)) for i in range(d)]
+        g2 = mp.fsum(z[i] ** 2 / wl[i] for i in keep)
+        off = mp.sqrt(mp.fsum(z[i] ** 2 for i in range(d) if i not in keep))
+        if flat:
+            in_hull = float(mp.sqrt(mp.fsum(z[i] ** 2 for i in keep)))
+            xs = float(max(abs(mp.mpf(v)) for v in x))
+            allow = hull_allowance(size, float(max(abs(v) for v in c)), xs, tilt, in_hull)
+        else:
+            allow = 0.0
+        out.append((float(g2), float(off), allow))
+    return out
+
+
+def mp_inside(E, X, tol):
+    """Rows of ``X`` in ``E`` by the 60-digit judge (:func:`mp_membership`)."""
+    return np.array([g2 <= 1.0 + tol and off <= allow for g2, off, allow in mp_membership(E, X)])
+
+
+def exact_gauge2_nd(E, X):
+    """``(x-c)^T Q^-1 (x-c)`` in exact rational arithmetic for any ``d`` (``None`` if ``Q`` is singular).
+
+    Solves ``Q z = x - c`` by fraction-exact Gaussian elimination (one
+    factorisation for all rows).
+    """
+    d = E.dim
+    A = [[Fraction(float(v)) for v in row] for row in E.shape]
+    piv = list(range(d))
+    for k in range(d):  # LU without pivoting on a PSD matrix; a zero pivot means singular
+        p = next((i for i in range(k, d) if A[i][k] != 0), None)
+        if p is None:
+            return None
+        A[k], A[p] = A[p], A[k]
+        piv[k], piv[p] = piv[p], piv[k]
+        for i in range(k + 1, d):
+            f = A[i][k] / A[k][k]
+            A[i][k] = f
+            for j in range(k + 1, d):
+                A[i][j] -= f * A[k][j]
+    c = [Fraction(float(v)) for v in E.center]
+    out = np.empty(len(X))
+    for n, x in enumerate(X):
+        r = [Fraction(float(x[j])) - c[j] for j in range(d)]
+        b = [r[piv[i]] for i in range(d)]
+        for i in range(d):
+            b[i] -= sum((A[i][j] * b[j] for j in range(i)), Fraction(0))
+        z = [Fraction(0)] * d
+        for i in reversed(range(d)):
+            z[i] = (b[i] - sum((A[i][j] * z[j] for j in range(i + 1, d)), Fraction(0))) / A[i][i]
+        out[n] = float(sum((r[j] * z[j] for j in range(d)), Fraction(0)))
+    return out

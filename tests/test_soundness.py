@@ -1,0 +1,240 @@
+"""Soundness where sets are flat or thin (issue 8), judged in exact or 60-digit arithmetic.
+
+Every judge here is independent of the code under test: exact sections and sums
+are computed in mpmath at 60 digits from the float inputs (taken as exact), and
+membership in a float result by :func:`_helpers.mp_membership` (its own 60-digit
+eigen-decomposition) or :func:`_helpers.exact_gauge2_nd` (rational arithmetic).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import warnings
+from pathlib import Path
+
+import mpmath as mp
+import numpy as np
+import pytest
+from _helpers import dyadic, dyadic_factor, exact_gauge2_nd, mp_membership, unit_sphere
+
+from setmem import (
+    Ellipsoid,
+    InconsistentMeasurementError,
+    Measurement,
+    SetMembershipFilter,
+    minkowski_sum,
+    predict,
+    update,
+)
+
+#: tolerance of the judges on the quadratic form
+JUDGE_TOL = 1e-9
+mp.mp.dps = 60
+
+
+def _mpm(A):
+    return mp.matrix([[mp.mpf(float(v)) for v in row] for row in np.atleast_2d(A)])
+
+
+def _exact_section(c, L, n, y, k, rng):
+    """``k`` points (mpf) on the relative boundary of ``(c + L B) ∩ {n^T x = y}``, or None if empty."""
+    d = len(c)
+    Lm, nm, cm = _mpm(L), [mp.mpf(float(v)) for v in n], [mp.mpf(float(v)) for v in c]
+    a = [mp.fsum(Lm[j, i] * nm[j] for j in range(d)) for i in range(d)]
+    t = mp.mpf(float(y)) - mp.fsum(nm[j] * cm[j] for j in range(d))
+    aa = mp.fsum(v * v for v in a)
+    u0 = [v * t / aa for v in a]
+    rho2 = 1 - mp.fsum(v * v for v in u0)
+    if rho2 < 0:
+        return None
+    pts = []
+    for _ in range(k):
+        g = [mp.mpf(float(v)) for v in rng.standard_normal(d)]
+        ga = mp.fsum(g[i] * a[i] for i in range(d)) / aa
+        g = [g[i] - ga * a[i] for i in range(d)]
+        gn = mp.sqrt(mp.fsum(v * v for v in g))
+        u = [u0[i] + mp.sqrt(rho2) * g[i] / gn for i in range(d)]
+        pts.append([cm[j] + mp.fsum(Lm[j, i] * u[i] for i in range(d)) for j in range(d)])
+    return pts
+
+
+def _misses(R, pts):
+    return sum(not (g2 <= 1 + JUDGE_TOL and off <= al) for g2, off, al in mp_membership(R, pts))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_exact_sensor_near_the_edge_of_a_thin_far_prior_keeps_the_whole_chord(seed):
+    """Issue 8.2/8.4: the chord of an exact sensor cutting a thin prior (far from the origin) near its edge.
+
+    Before: 18 of 298 such cases missed an exact end point (worst gauge^2 - 1 = 2.5; 49702 with
+    another seed) and contains() rejected 3 more exact points; after: none.
+    """
+    rng = np.random.default_rng([8, seed])
+    bad = rejected_by_contains = 0
+    for i in range(24):
+        d = (2, 3, 5)[i % 3]
+        axes = 10 ** rng.uniform(-0.5, 0, d)
+        axes[0] = 10 ** rng.uniform(-7, -2)
+        L = dyadic_factor(d, axes, rng)
+        c = dyadic(10 ** rng.uniform(2, 6) * rng.standard_normal(d))
+        E = Ellipsoid(c, L @ L.T)
+        n = rng.standard_normal(d)
+        n /= np.linalg.norm(n)
+        h = float(np.sqrt(n @ E.shape @ n))
+        y = float(n @ c + (1 - 10 ** rng.uniform(-12, -6)) * h * rng.choice([-1, 1]))
+        pts = _exact_section(c, L, n, y, 2 if d == 2 else 6, rng)
+        if pts is None:
+            continue
+        R = update(
+            E, Measurement([y], Ellipsoid.point([0.0]), n[None]), method=("volume", "sdp", "trace")[i % 3]
+        )
+        bad += _misses(R, pts)
+        X = np.array([[float(v) for v in p] for p in pts])
+        rejected_by_contains += int(np.sum(~R.contains(X, tol=JUDGE_TOL)))
+    assert bad == 0 and rejected_by_contains == 0
+
+
+@pytest.mark.parametrize("method", ["sdp", "volume", "trace"])
+def test_predict_from_a_point_or_with_a_point_disturbance_is_guarded(method):
+    """Issue 8.3: ``A c + B W`` (a point estimate) and ``A E + {w}`` are rounded like every outer bound.
+
+    Before: 181 of 450 cases (d = 2, 3, 5, thin shapes, far centres) missed an exact
+    point of the exact image (worst gauge^2 - 1 = 7.6e-3); after: none.
+    """
+    rng = np.random.default_rng(83)
+    bad = 0
+    for i in range(12):
+        d = (2, 3, 5)[i % 3]
+        c = dyadic(10 ** rng.uniform(0, 6) * rng.standard_normal(d))
+        A = rng.standard_normal((d, d))
+        L = dyadic_factor(d, 10 ** rng.uniform(-6, 0, d), rng) * 2.0 ** int(rng.integers(-10, 10))
+        cw = dyadic(rng.standard_normal(d))
+        if i % 2:
+            E, W, F = Ellipsoid(c, L @ L.T), Ellipsoid.point(cw), _mpm(A) * _mpm(L)
+        else:
+            E, W, F = Ellipsoid.point(c), Ellipsoid(cw, L @ L.T), _mpm(L)
+        base = _mpm(A) * _mpm(c[:, None]) + _mpm(cw[:, None])
+        R = predict(E, W, A=A, method=method)
+        pts = [[(base + F * _mpm(u[:, None]))[j] for j in range(d)] for u in unit_sphere(8, d, rng)]
+        bad += _misses(R, pts)
+    assert bad == 0
+
+
+def _grid(v, step):
+    return np.round(np.asarray(v) / step) * step
+
+
+@pytest.mark.parametrize("method", ["volume", "sdp"])
+def test_exactly_consistent_exact_sensors_are_not_rejected(method):
+    """Issue 8.5: data with ``y = C x`` exactly (12-bit C, 28-bit x) and ``x`` exactly in the prior.
+
+    The consistency test is an error bound (conditioning, distance from the origin), not a
+    fixed 1e-9: none of these is rejected; ``x`` must stay in every estimate (60-digit judge).
+    """
+    rng = np.random.default_rng(85)
+    rejected = 0
+    for i in range(9):
+        d = (2, 3, 5)[i % 3]
+        axes = 10 ** rng.uniform(-0.5, 0, d)
+        axes[0] = 10 ** rng.uniform(-3, -1)
+        far = 10 ** rng.uniform(0, 5)
+        step = 2.0 ** (np.floor(np.log2(far)) - 27)
+        L = dyadic_factor(d, axes, rng)
+        c = _grid(far * rng.standard_normal(d), step)
+        E = Ellipsoid(c, L @ L.T)
+        x = _grid(c + L @ (0.9 * unit_sphere(1, d, rng)[0]), step)
+        assert exact_gauge2_nd(E, x[None])[0] <= 1.0
+        f = SetMembershipFilter(E, method=method)
+        try:
+            for _ in range(2):
+                C = _grid(rng.standard_normal(d), 2.0**-10)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    f.update([float(C @ x)], Ellipsoid.point([0.0]), C[None])
+                g2, off, allow = mp_membership(f.estimate, [x])[0]
+                assert g2 <= 1 + JUDGE_TOL and off <= allow
+        except InconsistentMeasurementError:
+            rejected += 1
+    assert rejected == 0
+
+
+def test_inconsistent_exact_sensor_beyond_rounding_is_rejected():
+    """The scale-aware test still rejects a plane that misses the set by far more than rounding."""
+    E = Ellipsoid([1e5, -2e5, 3e5], np.diag([1.0, 1e-6, 1e-12]))
+    f = SetMembershipFilter(E, method="volume")
+    f.update([1e5], Ellipsoid.point([0.0]), [[1.0, 0.0, 0.0]])
+    before = f.estimate
+    with pytest.raises(InconsistentMeasurementError):
+        f.update([-2e5 + 1e-2], Ellipsoid.point([0.0]), [[0.0, 1.0, 0.0]])
+    assert f.estimate is before
+
+
+# ----------------------------------------------------------------------------
+# issue 8.7: bad input
+@pytest.mark.parametrize("bad", [[1 + 1j, 0.0], ["1", "0"]])
+def test_complex_and_string_arrays_are_type_errors(bad):
+    with pytest.raises(TypeError, match=r"center must be real numbers"):
+        Ellipsoid(bad, np.eye(2))
+    with pytest.raises(TypeError, match=r"shape must be real numbers"):
+        Ellipsoid([0.0, 0.0], np.eye(2) * (1 + 0j))
+    E = Ellipsoid.ball([0.0, 0.0], 1.0)
+    with pytest.raises(TypeError, match=r"x must be real numbers"):
+        E.contains(np.array([0.5 + 0.5j, 0.0]))
+    with pytest.raises(TypeError, match=r"A must be real numbers"):
+        E.affine(np.eye(2) * 1j)
+    with pytest.raises(TypeError, match=r"radius must be a real number"):
+        Ellipsoid.ball([0.0, 0.0], "1")
+
+
+@pytest.mark.parametrize("method", ["sdp", "volume", "trace"])
+def test_overflowing_minkowski_sum_raises(method):
+    big = Ellipsoid([0.0, 0.0], np.diag([1e308, 1.0]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # and no RuntimeWarning on the way
+        with pytest.raises(ValueError, match=r"overflows"):
+            minkowski_sum(big, big, method=method)
+
+
+def test_a_noise_that_is_not_an_ellipsoid_is_blamed():
+    E = Ellipsoid.ball([0.0, 0.0], 1.0)
+    with pytest.raises(TypeError, match=r"noise must be an Ellipsoid, got ndarray"):
+        update(E, ([0.1, 0.0], np.eye(2)))
+    f = SetMembershipFilter(E, method="volume")
+    with pytest.raises(TypeError, match=r"noise must be an Ellipsoid"):
+        f.update(([0.1, 0.0], np.eye(2)))
+    assert f.estimate is E
+
+
+def test_tiny_and_huge_scales():
+    """A ball whose shape underflows is refused; tiny offsets are not squared to 0; huge volumes are inf."""
+    with pytest.raises(ValueError, match=r"cannot be stored"):
+        Ellipsoid.ball([0.0, 0.0], 1e-170)
+    assert not Ellipsoid.point([0.0, 0.0]).contains([2e-170, 0.0])
+    r = 1e-150
+    B = Ellipsoid.ball([0.0, 0.0], r)
+    assert B.contains([0.5 * r, 0.0]) and not B.contains([2 * r, 0.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert Ellipsoid([0.0, 0.0], np.diag([1e308, 1e308])).volume == np.inf
+        assert Ellipsoid([0.0, 0.0], np.diag([1e-300, 1e-300])).volume == pytest.approx(np.pi * 1e-300)
+
+
+# ----------------------------------------------------------------------------
+# the campaign (benchmarks/soundness_campaign.py): a small share by default, 5,000 steps with -m slow
+def _campaign():
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "soundness_campaign.py"
+    spec = importlib.util.spec_from_file_location("soundness_campaign", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize(
+    "steps", [pytest.param(24, id="quick"), pytest.param(5000, id="share", marks=pytest.mark.slow)]
+)
+def test_soundness_campaign_share(steps):
+    camp = _campaign()
+    res = camp.campaign(steps, seed=11, episode_steps=4 if steps < 100 else camp.EPISODE_STEPS)
+    total = sum(c["steps"] for c in res.values())
+    assert total >= steps * 0.9
+    assert sum(c["violations"] for c in res.values()) == 0
