@@ -23,14 +23,18 @@ Each module holds one idea and its mathematics:
     the element quadrature and the volume by the divergence theorem;
 :mod:`~pursuit.cell3d.surface`
     the meshed boundary surface, composing the above;
+:mod:`~pursuit.cell3d.refine`
+    conforming newest-vertex bisection of the parameter sphere;
+:mod:`~pursuit.cell3d.adaptive`
+    the error indicator and the refinement to a volume tolerance ``tol``;
 :mod:`~pursuit.cell3d.cell`
     :class:`Cell3D`: volume, flux (explicit and implicit) and boundary.
 """
 
 from __future__ import annotations
 
-from .cell import DEFAULT_LEVEL, Cell3D
+from .cell import DEFAULT_LEVEL, DEFAULT_TOL, Cell3D
 from .margin import containment_margin
 from .sphere import Icosphere, icosphere
 
-__all__ = ["DEFAULT_LEVEL", "Cell3D", "Icosphere", "containment_margin", "icosphere"]
+__all__ = ["DEFAULT_LEVEL", "DEFAULT_TOL", "Cell3D", "Icosphere", "containment_margin", "icosphere"]

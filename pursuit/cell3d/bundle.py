@@ -107,6 +107,28 @@ class NormalBundle:
         A[:, pos] = w[pos] * Z[:, pos] / (w[pos] + t[:, None])  # zero on null axes
         return A, unit(Z - A)
 
+    def closest_parameters(self) -> tuple[np.ndarray, np.ndarray]:
+        """Parameters (N, 3) of the rays through the pursuers' closest points of ``E``, and their owners (N,).
+
+        Pursuer ``i`` attains its smallest ray length ``dist(p_i, E)/2`` on
+        the ray from ``a_i = proj_E(p_i)`` along ``n_i = unit(p_i - a_i)``;
+        its parameter is ``u_i = (a_i + s n_i)/R`` with ``|a_i + s n_i| = R``.
+        For ``Sigma = 0`` (no narrow pieces: a pursuer near ``mu`` cuts off a
+        half-space) the result is empty.
+        """
+        if self.radius == 0.0:
+            return np.empty((0, 3)), np.empty(0, dtype=int)
+        w, P = self.w, self.pursuers
+        t = secular_multiplier(w, P)
+        pos = w > 0
+        A = np.zeros_like(P)
+        A[:, pos] = w[pos] * P[:, pos] / (w[pos] + t[:, None])
+        n = unit(P - A)
+        an = np.sum(A * n, axis=1)
+        s = -an + np.sqrt(np.maximum(an * an - np.sum(A * A, axis=1) + self.radius**2, 0.0))
+        U = unit(A + s[:, None] * n)
+        return U, self.evaluate(U).owner
+
     def _kappa(self, a: np.ndarray, n: np.ndarray) -> np.ndarray:
         """``kappa_i`` (m, N) of the pairs ``(a, n)``."""
         P = self.pursuers

@@ -25,17 +25,35 @@ from setmem import Ellipsoid
 
 from ..cells import BoundaryMesh, BoundaryPiece, FluxMethod, check_flux_method
 from ..errors import UnboundedCellError
+from .adaptive import AdaptiveResult, adaptive_surface, warn_outside_package
 from .bundle import NormalBundle
 from .margin import containment_margin
-from .sphere import fibonacci_sphere
+from .sphere import fibonacci_sphere, icosphere
 from .surface import SurfaceMesh, build_surface
 from .vectors import unit
 
-__all__ = ["DEFAULT_LEVEL", "Cell3D"]
+__all__ = ["DEFAULT_LEVEL", "DEFAULT_TOL", "Cell3D"]
 
-#: Default icosphere subdivision level (10 * 4**level + 2 vertices); with the
-#: default quadratic triangles its cost is that of flat ones at level 4.
+#: Default icosphere subdivision level (10 * 4**level + 2 vertices): the
+#: fixed mesh with ``tol=None``, the starting mesh of the refinement otherwise.
 DEFAULT_LEVEL = 3
+#: Default relative volume tolerance of the adaptive refinement (quadratic triangles).
+DEFAULT_TOL = 1e-4
+
+
+def _check_tol(tol: object, order: int) -> float | None:
+    """The tolerance (``"default"``: :data:`DEFAULT_TOL` for quadratic triangles, else ``None``)."""
+    if isinstance(tol, str) and tol == "default":
+        return DEFAULT_TOL if order == 2 else None
+    if tol is None:
+        return None
+    if not isinstance(tol, numbers.Real) or isinstance(tol, bool):
+        raise TypeError(f"tol must be a positive number or None (a fixed mesh), got {tol!r}")
+    if not 0.0 < float(tol) < 1.0:
+        raise ValueError(f"tol must be in (0, 1), got {tol!r}")
+    if order != 2:
+        raise ValueError("tol (adaptive refinement) needs order=2; use tol=None with flat triangles")
+    return float(tol)
 
 
 def _check_accuracy(level: object, order: object, exact_crossings: object) -> tuple[int, int, bool]:
@@ -78,6 +96,12 @@ class Cell3D:
         ~6e-3 (flux) to ~1e-5 and ~1e-4; for flat triangles it helps the
         flux a little and not the volume (their ``O(h^2)`` shape error
         dominates).
+    tol : float or None, optional
+        Relative volume tolerance (default :data:`DEFAULT_TOL` with quadratic
+        triangles): refine from ``level`` where the estimated error is large
+        or a piece is narrow (:mod:`pursuit.cell3d.adaptive`), warning with a
+        :class:`~pursuit.errors.QuadratureWarning` if the cap is hit first
+        (see :attr:`accuracy`).  ``None``: the fixed mesh of ``level``.
 
     Raises
     ------
@@ -91,11 +115,10 @@ class Cell3D:
     :class:`pursuit.SafeReachableSet` validates them).  The work happens in
     the eigenbasis of ``Sigma`` relative to ``mu`` (the eigendecomposition
     cached by the estimate); results are rotated back.  The surface is
-    meshed on first use.  The default (level 3, quadratic triangles, exact
-    crossings) is accurate to ~1e-5 in the volume and ~1e-4 in the flux
-    (relative to the largest pursuer flux) on generic and flat ellipsoids,
-    measured against Richardson-extrapolated flat meshes of level 6 and 7
-    (``benchmarks/bench_pursuit.py``); flat triangles at level 4 have ~1e-3.
+    meshed on first use.  The default is ~1e-5 in the volume and ~1e-4 in
+    the flux on generic and flat ellipsoids (no refinement needed), <= 1e-4
+    in the volume down to hull margins of 3e-4 and ~1e-2 in the flux of a
+    pursuer within 1e-2..1e-4 of ``E`` (``tests/test_cell3d_hard.py``).
     """
 
     def __init__(
@@ -106,8 +129,10 @@ class Cell3D:
         level: int | None = None,
         order: int = 2,
         exact_crossings: bool = True,
+        tol: float | str | None = "default",
     ) -> None:
         self._level, self._order, self._exact_crossings = _check_accuracy(level, order, exact_crossings)
+        self._tol = _check_tol(tol, self._order)
         if not isinstance(estimate, Ellipsoid) or estimate.dim != 3:
             raise TypeError(f"estimate must be a 3-D setmem.Ellipsoid, got {estimate!r}")
         P = np.asarray(pursuers, dtype=float)
@@ -145,6 +170,24 @@ class Cell3D:
         return self._order
 
     @property
+    def tol(self) -> float | None:
+        """Relative volume tolerance of the adaptive refinement; ``None``: the fixed mesh of :attr:`level`."""
+        return self._tol
+
+    @property
+    def accuracy(self) -> dict[str, object]:
+        """What the mesh reached: ``error`` (estimated), ``rounds``, ``triangles``, ``converged``.
+
+        For a fixed mesh (``tol=None``) the error is not estimated (``nan``).
+        """
+        self._require_bounded("the accuracy")
+        a = self._adaptive
+        if a is None:
+            n = len(icosphere(self._level).tris)
+            return {"error": float("nan"), "rounds": 0, "triangles": n, "converged": True}
+        return {"error": a.error, "rounds": a.rounds, "triangles": a.triangles, "converged": a.converged}
+
+    @property
     def exact_crossings(self) -> bool:
         """Whether the ownership curves are placed on the true ``kappa_i = kappa_j``."""
         return self._exact_crossings
@@ -173,7 +216,22 @@ class Cell3D:
 
     # ------------------------------------------------------------------
     @functools.cached_property
+    def _adaptive(self) -> AdaptiveResult | None:
+        if self._tol is None:
+            return None
+        res = adaptive_surface(self._bundle, self._level, self._tol, self._exact_crossings)
+        if not res.converged:
+            warn_outside_package(
+                f"3-D cell volume: estimated relative error {res.error:.2g} > tol = {self._tol:g} "
+                f"after {res.rounds} refinement rounds ({res.triangles} parameter triangles, the cap); "
+                f"hull margin {self._margin:.3g}"
+            )
+        return res
+
+    @functools.cached_property
     def _surface(self) -> SurfaceMesh:
+        if self._adaptive is not None:
+            return self._adaptive.surface
         return build_surface(self._bundle, self._level, self._order, self._exact_crossings)
 
     @functools.cached_property
@@ -327,5 +385,5 @@ class Cell3D:
     def __repr__(self) -> str:
         return (
             f"Cell3D(bounded={self.bounded}, volume={self.measure:.6g}, "
-            f"pursuers={len(self._pursuers)}, level={self._level}, order={self._order})"
+            f"pursuers={len(self._pursuers)}, level={self._level}, order={self._order}, tol={self._tol})"
         )

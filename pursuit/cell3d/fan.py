@@ -42,11 +42,16 @@ class NewNodes(NamedTuple):
 
 
 class FanMesh(NamedTuple):
-    """Triangles of the pieces and their new nodes (numbered from the ``offset`` given)."""
+    """Triangles of the pieces, their owners and parent triangles, and their new nodes.
+
+    The new nodes are numbered from the ``offset`` given; ``parent`` holds
+    the row of the mixed triangle each element lies in.
+    """
 
     elems: list[np.ndarray]
     owner: list[np.ndarray]
     nodes: list[NewNodes]
+    parent: list[np.ndarray]
 
 
 def _vertex_ids(poly: Polygons, tris: np.ndarray, offset: int) -> tuple[np.ndarray, NewNodes]:
@@ -92,12 +97,13 @@ def _midpoint_ids(poly: Polygons, N: int, offset: int) -> tuple[np.ndarray, np.n
 
 def _fan_elements(
     vid: np.ndarray, cnt: np.ndarray, mids: tuple[np.ndarray, np.ndarray] | None
-) -> list[np.ndarray]:
-    """Fan triangles ``(0, k, k+1)`` of the polygons, with their midpoint nodes when ``mids``."""
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Fan triangles ``(0, k, k+1)`` (with their midpoint nodes when ``mids``) and their polygons."""
     L = vid.shape[1]
-    out = []
+    out, which = [], []
     for k in range(1, L - 1):
         ok = k + 1 < cnt
+        which.append(np.flatnonzero(ok))
         cols = [vid[ok, 0], vid[ok, k], vid[ok, k + 1]]
         if mids is not None:
             side_id, diag_id = mids
@@ -108,7 +114,7 @@ def _fan_elements(
                 np.where(last, side_id[ok, k + 1], diag_id[ok, np.minimum(k + 1, L - 1)]),
             ]
         out.append(np.column_stack(cols))
-    return out
+    return out, which
 
 
 def fan_triangulate(polys: list[Polygons], tris: np.ndarray, N: int, offset: int, quadratic: bool) -> FanMesh:
@@ -127,7 +133,7 @@ def fan_triangulate(polys: list[Polygons], tris: np.ndarray, N: int, offset: int
     quadratic : bool
         Add the midpoint nodes of quadratic triangles.
     """
-    fan = FanMesh([], [], [])
+    fan = FanMesh([], [], [], [])
     for poly in polys:
         vid, nodes = _vertex_ids(poly, tris, offset)
         offset += len(nodes.lam)
@@ -138,7 +144,8 @@ def fan_triangulate(polys: list[Polygons], tris: np.ndarray, N: int, offset: int
             offset += sum(len(m.lam) for m in mid_nodes)
             fan.nodes.extend(mid_nodes)
             mids = (side_id, diag_id)
-        elems = _fan_elements(vid, poly.cnt, mids)
+        elems, which = _fan_elements(vid, poly.cnt, mids)
         fan.elems.extend(elems)
+        fan.parent.extend(poly.rows[w] for w in which)
         fan.owner.extend(np.full(len(e), poly.owner) for e in elems)
     return fan

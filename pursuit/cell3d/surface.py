@@ -31,7 +31,7 @@ from .quadrature import ElementQuadrature, element_quadrature, volume
 from .sphere import icosphere
 from .vectors import unit
 
-__all__ = ["SurfaceMesh", "build_surface"]
+__all__ = ["SurfaceMesh", "build_surface", "mesh_surface"]
 
 
 @dataclass(frozen=True)
@@ -47,6 +47,8 @@ class SurfaceMesh:
         sides 01, 12, 20), counter-clockwise seen from outside.
     owner : ndarray of int, shape (T,)
         The pursuer owning each element.
+    parent : ndarray of int, shape (T,)
+        The triangle of the parameter mesh each element lies in.
     quad : ElementQuadrature
         Quadrature points of the elements.
     volume : float
@@ -56,6 +58,7 @@ class SurfaceMesh:
     nodes: BundlePoints
     elems: np.ndarray
     owner: np.ndarray
+    parent: np.ndarray
     quad: ElementQuadrature
     volume: float
 
@@ -76,7 +79,7 @@ def _new_nodes(
 
 
 def build_surface(bundle: NormalBundle, level: int, order: int, exact_crossings: bool) -> SurfaceMesh:
-    """Mesh the boundary surface of a bounded cell (module notes).
+    """Mesh the boundary surface of a bounded cell on the icosphere of ``level`` (module notes).
 
     Parameters
     ----------
@@ -91,10 +94,40 @@ def build_surface(bundle: NormalBundle, level: int, order: int, exact_crossings:
         ``kappa_i`` are linear in ``u`` and the linear cut is exact already).
     """
     U0, tris, _, tri_edges = icosphere(level)
+    # the vertices of level + 1 are those of level followed by the edge midpoints
+    base = bundle.evaluate(icosphere(level + 1).verts if order == 2 else U0)
+    return mesh_surface(bundle, U0, tris, tri_edges, base, order, exact_crossings)
+
+
+def mesh_surface(
+    bundle: NormalBundle,
+    U0: np.ndarray,
+    tris: np.ndarray,
+    tri_edges: np.ndarray,
+    base: BundlePoints,
+    order: int,
+    exact_crossings: bool,
+) -> SurfaceMesh:
+    """Mesh the boundary surface on any conforming triangulation of the parameter sphere.
+
+    Parameters
+    ----------
+    bundle : NormalBundle
+        The estimate and the pursuers.
+    U0 : ndarray, shape (V, 3)
+        Unit vertices of the parameter mesh.
+    tris : ndarray of int, shape (T, 3)
+        Its triangles, counter-clockwise from outside.
+    tri_edges : ndarray of int, shape (T, 3)
+        Edge index of side ``s`` (corners ``s``, ``s + 1``), edges numbered ``0 .. E - 1``.
+    base : BundlePoints
+        Cell data at the vertices, followed (``order = 2``) by the data at
+        the edge midpoints ``unit(u_lo + u_hi)`` in edge order.
+    order, exact_crossings
+        As in :func:`build_surface`.
+    """
     nv = len(U0)
     quadratic = order == 2
-    # the vertices of level + 1 are those of level followed by the edge midpoints
-    base = bundle.evaluate(icosphere(level + 1).verts if quadratic else U0)
     o = base.owner[tris]
     pure = (o[:, 0] == o[:, 1]) & (o[:, 1] == o[:, 2])
     pure_e = tris[pure]
@@ -112,5 +145,6 @@ def build_surface(bundle: NormalBundle, level: int, order: int, exact_crossings:
     nodes = BundlePoints(*(np.concatenate([x, y]) for x, y in zip(base, extra)))
     elems = np.concatenate([pure_e, *fan.elems])
     owner = np.concatenate([o[pure, 0], *fan.owner])
+    parent = np.concatenate([np.flatnonzero(pure), *(np.flatnonzero(~pure)[p] for p in fan.parent)])
     quad = element_quadrature(nodes, elems)
-    return SurfaceMesh(nodes, elems, owner, quad, volume(quad))
+    return SurfaceMesh(nodes, elems, owner, parent, quad, volume(quad))
