@@ -7,7 +7,13 @@ dimensions (2, 3, 5) and the families:
 - ``thin``: a thin prior (axis ratio 1e-2..1e-6), far from the origin (1..1e5);
 - ``exact``: as ``thin``, and every other step one exact sensor (a point noise set, so
   the update is an affine equality and the posterior flat) with the strips;
-- ``point``: predictions with a point disturbance (the estimate only moves and turns).
+- ``point``: predictions with a point disturbance (the estimate only moves and turns);
+- ``chain``: exactly consistent data (12-bit ``C``, 28-bit truth near the prior's edge,
+  ``y = C x`` exact) and chains of 1..d exact sensors, each plane nearly parallel to the
+  last (the estimate's hull error is amplified), some with a strip each;
+- ``segment``: d - 1 exact sensors make the estimate a segment, then 1-3 thin strips whose
+  boundaries cut near its end points; the truth is the exact end points of
+  segment ∩ strips (60-digit), judged at every one of them.
 
 The truth is kept on the boundary of the exact set where possible (disturbance and
 every noise drawn on the boundary of their sets).  After every step the truth is
@@ -31,13 +37,13 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from _helpers import exact_gauge2_nd, mp_membership, random_rotation, unit_sphere
+from _helpers import chain_case, exact_gauge2_nd, mp_membership, random_rotation, segment_case, unit_sphere
 
 from setmem import Ellipsoid, InconsistentMeasurementError, Measurement, SetMembershipFilter
 
 METHODS = ("sdp", "volume", "trace", "fused")
 DIMS = (2, 3, 5)
-FAMILIES = ("thin", "exact", "point")
+FAMILIES = ("thin", "exact", "point", "chain", "segment")
 #: steps of one episode
 EPISODE_STEPS = 12
 #: a truth with exact gauge^2 above 1 + JUDGE_TOL is a violation (covers the truth's own rounding)
@@ -75,8 +81,44 @@ def judge(E: Ellipsoid, x: np.ndarray) -> tuple[bool, float]:
     return bool(g2 > 1.0 + JUDGE_TOL or off > allow), g2 - 1.0
 
 
+def exact_episode(method: str, d: int, family: str, rng: np.random.Generator, steps: int) -> Counter:
+    """``chain`` or ``segment`` cases (:func:`_helpers.chain_case`, ``segment_case``) until ``steps`` updates.
+
+    Every update of a case is judged at 60 digits at all of the case's truths.
+    """
+    out: Counter = Counter()
+    for _ in range(2 * steps):
+        if out["steps"] >= steps:
+            break
+        case = (chain_case if family == "chain" else segment_case)(d, rng)
+        if case is not None:
+            out += _exact_case(method, d, *case)
+    return out
+
+
+def _exact_case(method: str, d: int, E: Ellipsoid, batches: list, truths: list) -> Counter:
+    out: Counter = Counter()
+    f = SetMembershipFilter(E, method="sdp" if method == "fused" else method)
+    for meas in batches:
+        try:
+            if method == "fused":
+                f.predict_update(Ellipsoid.point(np.zeros(d)), meas)
+            else:
+                f.update(meas)
+        except InconsistentMeasurementError:
+            out["rejected"] += 1
+            break
+        out["steps"] += 1
+        out["flat"] += f.estimate.is_degenerate
+        judged = mp_membership(f.estimate, truths)
+        out["violations"] += any(g2 > 1.0 + JUDGE_TOL or off > al for g2, off, al in judged)
+    return out
+
+
 def episode(method: str, d: int, family: str, rng: np.random.Generator, steps: int) -> Counter:
     """Run one episode; counts of steps, violations, rejections (consistent data) and flat judgements."""
+    if family in ("chain", "segment"):
+        return exact_episode(method, d, family, rng, steps)
     out: Counter = Counter()
     E, x = _prior(d, rng)
     scale = float(np.sqrt(E.eig[0][-1]))
@@ -124,7 +166,7 @@ def campaign(steps: int, seed: int, episode_steps: int = EPISODE_STEPS) -> dict[
             c = episode(m, d, fam, rng, episode_steps)
             results[(m, d)] += c
             results[(m, d)][f"steps_{fam}"] += c["steps"]
-            total += c["steps"] + c["rejected"]
+            total += max(c["steps"] + c["rejected"], 1)
             i += 1
     return results
 
@@ -136,16 +178,17 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     res = campaign(args.steps, args.seed)
-    head = ("method", "d", "steps", "exact-sensor", "flat", "rejected", "violations")
-    print("{:>7} {:>2} {:>7} {:>12} {:>6} {:>8} {:>10}".format(*head))
+    head = ("method", "d", "steps", "exact-sensor", "chain", "segment", "flat", "rejected", "violations")
+    print("{:>7} {:>2} {:>7} {:>12} {:>6} {:>7} {:>6} {:>8} {:>10}".format(*head))
     for (m, d), c in res.items():
         print(
-            f"{m:>7} {d:>2} {c['steps']:>7} {c['steps_exact']:>12} {c['flat']:>6} {c['rejected']:>8} "
-            f"{c['violations']:>10}"
+            f"{m:>7} {d:>2} {c['steps']:>7} {c['steps_exact']:>12} {c['steps_chain']:>6} "
+            f"{c['steps_segment']:>7} {c['flat']:>6} {c['rejected']:>8} {c['violations']:>10}"
         )
     tot = sum(res.values(), Counter())
     print(
-        f"total: {tot['steps']} steps ({tot['steps_exact']} in exact-sensor episodes), "
+        f"total: {tot['steps']} steps ({tot['steps_exact']} in exact-sensor episodes, "
+        f"{tot['steps_chain']} in exact-sensor chains, {tot['steps_segment']} segment ∩ strips), "
         f"{tot['violations']} violations, {tot['rejected']} rejected, {time.perf_counter() - t0:.0f} s"
     )
     return 0

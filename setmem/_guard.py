@@ -9,6 +9,7 @@ from numpy.typing import ArrayLike
 
 from ._tolerances import guard_delta
 from ._validation import FloatArray
+from .constraints import WITHIN_ALLOWANCE
 from .ellipsoid import Ellipsoid
 
 __all__ = ["guarded", "guarded_sum"]
@@ -55,7 +56,10 @@ def guarded(
             S += delta * (basis @ basis.T)
     if not (np.all(np.isfinite(S)) and np.all(np.isfinite(c))):
         raise ValueError("the outer bound overflows (non-finite centre or shape): rescale the problem")
-    return Ellipsoid._trusted(c, S, copy=False, symmetric=symmetric)
+    out = Ellipsoid._trusted(c, S, copy=False, symmetric=symmetric)
+    if basis is not None and basis.shape[1] < d:  # flat: its exact set is within its hull allowance
+        object.__setattr__(out, "_hull_error", WITHIN_ALLOWANCE)
+    return out
 
 
 def guarded_sum(center: FloatArray, Q: FloatArray, frame: FloatArray, center_scale: float) -> Ellipsoid:

@@ -18,6 +18,7 @@ import numpy as np
 __all__ = [
     "AFFINE_RTOL",
     "EPS",
+    "FLAT_KEEP",
     "FOLD_EPS",
     "HULL_EPS",
     "KAPPA_ROUNDING",
@@ -51,6 +52,10 @@ RANK_EPS = 8.0
 #: (plus the eigen-solver's tilt of the hull, :func:`hull_tilt`) is outside: the
 #: round-off allowance of the hull test (see :func:`hull_allowance`).
 HULL_EPS = 64.0
+#: A flat result stays flat while the bound on its exact set's distance from its hull is within
+#: this fraction of the hull allowance (the rest is for the rounding of its shape); beyond, it is
+#: widened off the hull to a real (thin) axis (:mod:`setmem.affine`).
+FLAT_KEEP = 0.75
 #: Outer bounds are inflated by ``ROUNDING_GUARD * d * eps * trace(Q)`` (see :func:`guard_delta`).
 ROUNDING_GUARD = 16.0
 #: Closed-form intersection: ``k`` is inflated by ``K_ROUNDING * eps * (its terms)``.

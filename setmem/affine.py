@@ -18,32 +18,29 @@ the exact set stays inside the returned (flat) ellipsoid:
   radius is padded, ``rho = sqrt(1 - max(|u0| - eps_u, 0)^2 ...) + eps_u``;
 - the equality is judged inconsistent only when the residual exceeds those
   error bounds (scale-aware: conditioning and distance from the origin), not
-  a fixed relative tolerance.
+  a fixed relative tolerance;
+- the exact set's distance from the result's hull (the base's own hull error,
+  amplified by a plane cutting that hull obliquely, plus rounding) is recorded
+  as the result's hull error (:func:`~setmem.constraints.hull_error`) and
+  inherited by later cuts; beyond the hull allowance of :meth:`Ellipsoid.gauge`
+  the result is widened off its hull to a real thin axis instead.  Flat bases
+  are intersected in the coordinates of their stored hull (:class:`HullFrame`),
+  with each constraint relaxed by that error.
 """
 
 from __future__ import annotations
 
-from fractions import Fraction
+from dataclasses import dataclass
 
 import numpy as np
 
-from ._tolerances import EPS, K_ROUNDING, guard_delta, rank_tolerance
+from ._tolerances import EPS, FLAT_KEEP, FOLD_EPS, K_ROUNDING, guard_delta, hull_allowance, rank_tolerance
 from ._validation import FloatArray
-from .constraints import AffineEquality, flat_slack
+from .constraints import AffineEquality, exact_residual, hull_error
 from .ellipsoid import Ellipsoid
 from .errors import EmptyIntersectionError
 
-__all__ = ["exact_residual", "restrict_to_affine"]
-
-
-def exact_residual(M: FloatArray, b: FloatArray, x: FloatArray) -> FloatArray:
-    """``b - M x`` correctly rounded: computed in exact rational arithmetic from the floats."""
-    xs = [Fraction(v) for v in x.tolist()]
-    out = [
-        float(Fraction(bi) - sum((Fraction(m) * xv for m, xv in zip(row, xs)), Fraction(0)))
-        for row, bi in zip(M.tolist(), b.tolist())
-    ]
-    return np.array(out, dtype=float)
+__all__ = ["HullFrame", "exact_residual", "hull_frame", "restrict_to_affine"]
 
 
 def _slacks(E: Ellipsoid, eq: AffineEquality, nM: float) -> tuple[float, float]:
@@ -56,7 +53,7 @@ def _slacks(E: Ellipsoid, eq: AffineEquality, nM: float) -> tuple[float, float]:
     """
     size = float(np.sqrt(E.eig[0][-1]))
     reach = float(np.abs(E.center).max()) + size
-    return eq.slack + nM * flat_slack(E), 4.0 * E.dim * EPS * (nM * reach + float(np.abs(eq.b).max()))
+    return eq.slack + nM * hull_error(E), 4.0 * E.dim * EPS * (nM * reach + float(np.abs(eq.b).max()))
 
 
 def _point(E: Ellipsoid, rhs: FloatArray, slack: float) -> Ellipsoid:
@@ -111,23 +108,35 @@ def restrict_to_affine(E: Ellipsoid, eq: AffineEquality) -> Ellipsoid:
     rho = float(np.sqrt(max(1.0 - max(nu - eps_u, 0.0) ** 2, 0.0) + K_ROUNDING * EPS)) + eps_u
     x0 = c + L @ u0
     cs = max(float(np.abs(c).max()), float(np.abs(x0).max()))
+    nL = float(np.linalg.norm(L, 2))
+    # how far the exact set may be off the result's hull: off E's hull (inherited), the centre's
+    # error in the kept directions of E (eps_u through L on the row space of A), the rounding of x0
+    off = hull_error(E) + EPS * (float(np.linalg.norm(c)) + (L.shape[1] + 1) * nL * nu)
     LN, shift = _onto_plane(M, L @ Vt[rank:].T)
     if LN.shape[1] == 0:
         # a single point in exact arithmetic, known to eps_u in the coordinates u of E
-        return _flat(x0, eps_u * L, _orthonormal(L), 0.0, cs)
+        return _flat(x0, eps_u * L, _orthonormal(L), 0.0, cs, off)
     # the exact set's hull directions are those of L N; the projection moved them by <= shift,
     # and the centre is known to eps_u in the kept directions: both covered on the result's range
-    extra = (rho * shift + eps_u * float(np.linalg.norm(L, 2))) ** 2
-    return _flat(x0, rho * LN, _orthonormal(LN), extra, cs)
+    # and, off it, by the hull error
+    extra = (rho * shift + eps_u * nL) ** 2
+    off += float(np.linalg.norm(L @ R, 2)) * eps_u + rho * shift + (L.shape[0] + 2) * EPS * rho * nL
+    return _flat(x0, rho * LN, _orthonormal(LN), extra, cs, off)
 
 
-def _flat(center: FloatArray, F: FloatArray, basis: FloatArray, extra: float, cs: float) -> Ellipsoid:
+def _flat(
+    center: FloatArray, F: FloatArray, basis: FloatArray, extra: float, cs: float, off: float
+) -> Ellipsoid:
     """``E(center, F F^T + (extra + guard) B B^T)`` on the range ``B`` (orthonormal), with its eigenpairs.
 
     The eigen-decomposition is taken in the coordinates of ``B`` and mapped
     back, so the result's affine hull is ``center + range(B)`` to rounding: an
     ``eigh`` of the assembled (flat, possibly thin) shape would tilt it by
     ``eps * cond``, and flat sets cut from it would inherit that tilt.
+    ``off`` bounds the exact set's distance from that hull: recorded as the
+    result's :func:`~setmem.constraints.hull_error` when it is within ``FLAT_KEEP`` of the
+    hull allowance of :meth:`Ellipsoid.gauge`; otherwise the result is widened
+    off its hull (:func:`_widened`), since a flat set could not contain it.
     """
     d, k = basis.shape
     G = basis.T @ F
@@ -139,10 +148,35 @@ def _flat(center: FloatArray, F: FloatArray, basis: FloatArray, extra: float, cs
     null = Vfull[:, k:]
     BV = basis @ Vb
     wb = np.maximum(wb, 0.0)
+    size = float(np.sqrt(wb[-1])) if k else 0.0
+    c_max = float(np.abs(center).max())
+    if off > FLAT_KEEP * hull_allowance(size, c_max, max(c_max - size, 0.0), 0.0, 0.0):
+        return _widened(center, wb, BV, null, off)
     V = np.hstack([null, BV])
     w = np.concatenate([np.zeros(d - k), wb])
     Q = (BV * wb) @ BV.T
-    return Ellipsoid._trusted(center.copy(), Q, eig=(w, V))
+    out = Ellipsoid._trusted(center.copy(), Q, eig=(w, V))
+    object.__setattr__(out, "_hull_error", off)
+    return out
+
+
+def _widened(center: FloatArray, wb: FloatArray, BV: FloatArray, null: FloatArray, off: float) -> Ellipsoid:
+    """A full-dimensional ellipsoid containing every point within ``off`` of ``E(center, BV diag(wb) BV^T)``.
+
+    ``(1 + a) Q + s2 P`` (``P`` the projector off the hull) contains the points
+    ``p + e``, ``p`` in the flat set and ``|e| <= off`` orthogonal to it, when
+    ``a = off^2 / (s2 - off^2)``; ``s2`` is ``off^2 / FOLD_EPS`` (so ``a ~ FOLD_EPS``)
+    or more, to be a real axis above the rank tolerance of the result.
+    """
+    d = len(center)
+    s2 = max(off * off * (1.0 + 1.0 / FOLD_EPS), 4.0 * rank_tolerance(float(wb.max(initial=0.0)), d))
+    a = off * off / (s2 - off * off)
+    w = np.concatenate([np.full(null.shape[1], s2), (1.0 + a) * wb])
+    w = np.maximum(w, 4.0 * rank_tolerance(float(w.max()), d))
+    V = np.hstack([null, BV])
+    order = np.argsort(w, kind="stable")
+    w, V = w[order], V[:, order]
+    return Ellipsoid._trusted(center.copy(), (V * w) @ V.T, eig=(w, V))
 
 
 def _orthonormal(M: FloatArray) -> FloatArray:
@@ -151,3 +185,37 @@ def _orthonormal(M: FloatArray) -> FloatArray:
         return M
     U, S, _ = np.linalg.svd(M, full_matrices=False)
     return U[:, S > rank_tolerance(S[0], max(M.shape))]
+
+
+@dataclass(frozen=True)
+class HullFrame:
+    """The coordinates ``x = center + basis xi`` of a flat set's stored affine hull.
+
+    ``ball`` is the set in those coordinates (full-dimensional, its axes padded
+    by the eigen-solver's error like :meth:`Ellipsoid.outer_frame`).
+    """
+
+    base: Ellipsoid
+    center: FloatArray
+    basis: FloatArray
+    ball: Ellipsoid
+
+    def embed(self, R: Ellipsoid) -> Ellipsoid:
+        """``center + basis R``, flat, with the eigenpairs mapped from ``R``'s: its hull is this frame's."""
+        w, V = R.eig
+        F = self.basis @ (V * np.sqrt(w))
+        cs = max(float(np.abs(self.center).max()), float(np.abs(R.center).max()))
+        # the stored hull is kept; the exact set is off it by the base's error and the centre's rounding
+        off = hull_error(self.base) + EPS * (
+            float(np.linalg.norm(self.center)) + (self.basis.shape[1] + 1) * float(np.linalg.norm(R.center))
+        )
+        return _flat(self.center + self.basis @ R.center, F, self.basis, 0.0, cs, off)
+
+
+def hull_frame(E: Ellipsoid) -> HullFrame:
+    """:class:`HullFrame` of a flat ``E`` (rank ``r``, ``0 < r < d``)."""
+    w, V = E.eig
+    keep = w > 0
+    wk = w[keep] + rank_tolerance(w[-1], E.dim)
+    ball = Ellipsoid._trusted(np.zeros(len(wk)), np.diag(wk), eig=(wk, np.eye(len(wk))))
+    return HullFrame(E, E.center, V[:, keep], ball)

@@ -21,6 +21,7 @@ eigenvalues used are inflated by a bound on the eigen-solver's backward error
 from __future__ import annotations
 
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -31,7 +32,15 @@ from ._validation import FloatArray
 if TYPE_CHECKING:
     from .ellipsoid import Ellipsoid
 
-__all__ = ["AffineEquality", "Constraint", "flat_slack", "inverse_sqrt_factor"]
+__all__ = [
+    "WITHIN_ALLOWANCE",
+    "AffineEquality",
+    "Constraint",
+    "exact_residual",
+    "flat_slack",
+    "hull_error",
+    "inverse_sqrt_factor",
+]
 
 
 def inverse_sqrt_factor(w: FloatArray, V: FloatArray) -> FloatArray:
@@ -43,6 +52,10 @@ def inverse_sqrt_factor(w: FloatArray, V: FloatArray) -> FloatArray:
     keep = w > 0
     delta = rank_tolerance(w[-1], len(w))
     return V[:, keep].T / np.sqrt(w[keep] + delta)[:, None]
+
+
+#: ``_hull_error`` of a flat outer bound whose exact set is within its hull allowance (:func:`hull_error`).
+WITHIN_ALLOWANCE = -1.0
 
 
 @dataclass(frozen=True)
@@ -57,6 +70,8 @@ class Constraint:
     H: FloatArray
     h: FloatArray
     anchor: FloatArray | None = None
+    #: ``(R, C, r0)`` of a measurement, ``H = -R C``, ``h = R r0``: pulled back with the exact residual
+    measured: tuple[FloatArray, FloatArray, FloatArray] | None = None
 
     @classmethod
     def from_ellipsoid(cls, E: Ellipsoid) -> Constraint:
@@ -70,12 +85,27 @@ class Constraint:
         """``{x | y - C x in noise}`` for ``noise`` an Ellipsoid in the measurement space."""
         w, V = noise.eig
         R = inverse_sqrt_factor(w, V)
-        return cls(-R @ C, R @ (y - noise.center))
+        r0 = y - noise.center
+        return cls(-R @ C, R @ r0, measured=(R, C, r0))
 
     def pullback(self, T: FloatArray, t: FloatArray) -> Constraint:
-        """The constraint in ``z`` of ``x = T z + t``: ``{z | T z + t in self}``."""
+        """The constraint in ``z`` of ``x = T z + t``: ``{z | T z + t in self}``.
+
+        A measurement's offset ``R (r0 - C t)`` is taken from the exact residual
+        (:func:`exact_residual`): for a thin strip far from the origin, ``H t + h``
+        would cancel to a relative error ``eps |H| |t|`` of the strip's half-width.
+        """
+        if self.measured is not None:
+            R, C, r0 = self.measured
+            return Constraint(self.H @ T, R @ exact_residual(C, r0, t))
         shift = self.H @ (t if self.anchor is None else t - self.anchor)
         return Constraint(self.H @ T, shift + self.h)
+
+    def relaxed(self, e: float) -> Constraint:
+        """``|H x + h| <= 1 + e`` as a unit constraint (``H``, ``h`` scaled by ``1 / (1 + e)``)."""
+        if e <= 0.0:
+            return self
+        return Constraint(self.H / (1.0 + e), self.h / (1.0 + e), self.anchor)
 
     def offset_at(self, x: FloatArray) -> FloatArray:
         """``H (x - anchor) + h`` for one point."""
@@ -85,6 +115,16 @@ class Constraint:
         """``(P, q, s)`` with ``|H z + h|^2 - 1 = z^T P z - 2 q^T z + s`` (unanchored)."""
         c = self if self.anchor is None else self.pullback(np.eye(self.H.shape[1]), np.zeros(self.H.shape[1]))
         return c.H.T @ c.H, -c.H.T @ c.h, float(c.h @ c.h) - 1.0
+
+
+def exact_residual(M: FloatArray, b: FloatArray, x: FloatArray) -> FloatArray:
+    """``b - M x`` correctly rounded: computed in exact rational arithmetic from the floats."""
+    xs = [Fraction(v) for v in x.tolist()]
+    out = [
+        float(Fraction(bi) - sum((Fraction(m) * xv for m, xv in zip(row, xs)), Fraction(0)))
+        for row, bi in zip(M.tolist(), b.tolist())
+    ]
+    return np.array(out, dtype=float)
 
 
 @dataclass(frozen=True)
@@ -110,7 +150,7 @@ class AffineEquality:
         N = V[:, w == 0]
         if N.shape[1] == 0:
             return None
-        slack = flat_slack(E) + 2.0 * E.dim * EPS * float(np.abs(E.center).sum())
+        slack = hull_error(E) + 2.0 * E.dim * EPS * float(np.abs(E.center).sum())
         return cls(N.T, N.T @ E.center, slack)
 
     @classmethod
@@ -141,3 +181,26 @@ def flat_slack(E: Ellipsoid) -> float:
     cs = float(np.abs(E.center).max())
     tilt = hull_tilt(w[-1], float(kept.min()) if kept.size else 0.0, E.dim)
     return hull_allowance(size, cs, cs + size, tilt, size)
+
+
+def hull_error(E: Ellipsoid) -> float:
+    """How far the exact set of a flat ``E`` may be off its stored hull (``E.eig``); 0 if full-dimensional.
+
+    A flat result of :mod:`setmem.affine` records its own bound (the
+    accumulated rounding of the hulls it was cut from); a flat outer bound
+    of the rounding guard (:data:`WITHIN_ALLOWANCE`) is within its hull
+    allowance (:func:`flat_slack`) of the shape's hull; a set given by the
+    user is its ``(c, Q)``, whose hull the eigen-solver tilts by
+    :func:`~setmem._tolerances.hull_tilt`.  The last two add that tilt over the set's size.
+    """
+    stored = getattr(E, "_hull_error", None)
+    if stored is not None and stored >= 0.0:
+        return float(stored)
+    w = E.eig[0]
+    kept = w[w > 0]
+    if kept.size == len(w):
+        return 0.0
+    size = float(np.sqrt(w[-1]))
+    tilt = hull_tilt(w[-1], float(kept.min()) if kept.size else 0.0, E.dim)
+    own = (tilt + 2.0 * E.dim * EPS) * size
+    return own if stored is None else own + flat_slack(E)

@@ -73,7 +73,7 @@ class Ellipsoid:
     True
     """
 
-    __slots__ = ("__weakref__", "_center", "_eig", "_shape")
+    __slots__ = ("__weakref__", "_center", "_eig", "_hull_error", "_shape")
     # Let numpy defer to __rmatmul__ so that ``A @ E`` is the affine image.
     __array_ufunc__ = None
 

@@ -30,9 +30,9 @@ from numpy.typing import ArrayLike
 
 from ._guard import guarded_sum
 from ._validation import METHODS, STEP_METHODS, FloatArray, as_matrix, check_method, instance
-from .affine import restrict_to_affine
+from .affine import hull_frame, restrict_to_affine
 from .closed_form import intersection_pair, minkowski_pair
-from .constraints import AffineEquality, Constraint
+from .constraints import AffineEquality, Constraint, hull_error
 from .ellipsoid import Ellipsoid
 from .measurements import Measurements, measurement_constraints
 from .sdp import ProblemSource, thread_problems
@@ -171,10 +171,20 @@ def _intersect(base: Ellipsoid, parts: Sequence[Part], method: str, problems: Pr
     for p in parts:
         if isinstance(p, AffineEquality):
             base = restrict_to_affine(base, p)
-        else:
+        elif p.H.shape[0]:  # an exact sensor's strip has no rows: its equality says it all
             quads.append(p)
     if not quads:
         return base
+    if 0 < base.rank < base.dim:
+        # a flat base: intersect in the coordinates of its (stored) hull and embed the answer
+        # there, so that the result's hull is the base's, not one re-derived (tilted) from a shape;
+        # the exact set is within hull_error of that hull, so each constraint is relaxed by its
+        # factor's norm times that distance (a strip thinner than the error would cut points off)
+        frame, off = hull_frame(base), hull_error(base)
+        coords = [
+            q.pullback(frame.basis, base.center).relaxed(float(np.linalg.norm(q.H, 2)) * off) for q in quads
+        ]
+        return frame.embed(_intersect(frame.ball, coords, method, problems))
 
     def pairwise(criterion: str) -> Ellipsoid:
         out = base

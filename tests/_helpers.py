@@ -478,3 +478,103 @@ def exact_gauge2_nd(E, X):
             z[i] = (b[i] - sum((A[i][j] * z[j] for j in range(i + 1, d)), Fraction(0))) / A[i][i]
         out[n] = float(sum((r[j] * z[j] for j in range(d)), Fraction(0)))
     return out
+
+
+# ----------------------------------------------------------------------------
+# exactly consistent exact-sensor families (issue 8.1): data whose exact set is known at 60 digits
+
+
+def _on_grid(v, step):
+    return np.round(np.asarray(v, dtype=float) / step) * step
+
+
+def _consistent_prior(d, rng, r):
+    """A thin prior far from the origin (28-bit grid) and a gridded truth ``c + L (r u)``."""
+    from setmem import Ellipsoid
+
+    axes = 10 ** rng.uniform(-0.5, 0, d)
+    axes[0] = 10 ** rng.uniform(-6, -1)
+    far = 10 ** rng.uniform(0, 5)
+    step = 2.0 ** (np.floor(np.log2(far)) - 27)
+    L = dyadic_factor(d, axes, rng)
+    c = _on_grid(far * rng.standard_normal(d), step)
+    E = Ellipsoid(c, L @ L.T)
+    x = _on_grid(c + L @ (r * unit_sphere(1, d, rng)[0]), step)
+    return E, L, c, x, float(np.sqrt(axes.max()))
+
+
+def _exact(C, x):
+    from setmem import Ellipsoid, Measurement
+
+    return Measurement([float(C @ x)], Ellipsoid.point([0.0]), C[None])  # 12-bit C, 28-bit x: C x is exact
+
+
+def chain_case(d, rng):
+    """``(prior, [batches], [truth])``: 1..d exact sensors, each plane nearly parallel to the last.
+
+    The truth is near the prior's edge and satisfies every equation exactly; half the
+    batches carry a (wide) strip the truth is inside of.  ``None`` if the gridded truth fell outside.
+    """
+    from setmem import Ellipsoid, Measurement
+
+    E, _, _, x, size = _consistent_prior(d, rng, 1 - 10 ** rng.uniform(-6, -1))
+    if exact_gauge2_nd(E, x[None])[0] > 1.0:
+        return None
+    k = int(rng.integers(1, d + 1))
+    Cs = [_on_grid(rng.standard_normal(d), 2.0**-10)]
+    for _ in range(1, k):
+        Cs.append(_on_grid(Cs[-1] + 2.0 ** -rng.uniform(4, 10) * rng.standard_normal(d), 2.0**-10))
+    batches = []
+    for C in Cs:
+        batch = [_exact(C, x)]
+        if rng.random() < 0.5:
+            S, w = rng.standard_normal(d), 10 ** rng.uniform(-3, 0) * size
+            batch.append(
+                Measurement([float(S @ x) + w * rng.uniform(-1, 1)], Ellipsoid([0.0], [[w * w]]), S[None])
+            )
+        batches.append(batch)
+    return E, batches, [x]
+
+
+def segment_case(d, rng):
+    """``(prior, [exact sensors, thin strips], [end points])``: segment ∩ strips, end points exact (mpf).
+
+    ``d - 1`` exact sensors through a gridded truth make the exact set a segment
+    ``p0 + s v``, ``|s| <= r``; each of 1-3 strips (half-width 1e-9..1e-1 of the prior)
+    has a boundary within 1e-12..1e-3 (relative) of an end of the segment.  ``None``
+    if the truth fell outside or the strips leave nothing.
+    """
+    from setmem import Ellipsoid, Measurement
+
+    mp = _mp()
+    E, L, c, x, size = _consistent_prior(d, rng, 0.9)
+    if exact_gauge2_nd(E, x[None])[0] > 1.0:
+        return None
+    Cs = _on_grid(rng.standard_normal((d - 1, d)), 2.0**-10)
+    Lm, cm, Cm = (
+        mp.matrix([[mp.mpf(float(v)) for v in row] for row in np.atleast_2d(A)]) for A in (L, c[:, None], Cs)
+    )
+    A = Cm * Lm
+    Gi = mp.inverse(A * A.T)
+    u0 = A.T * (Gi * (mp.matrix([[mp.mpf(float(v))] for v in Cs @ x]) - Cm * cm))
+    g = mp.matrix([[mp.mpf(float(v))] for v in rng.standard_normal(d)])
+    n = g - A.T * (Gi * (A * g))
+    r2 = 1 - mp.fsum(u0[i] ** 2 for i in range(d))
+    if r2 <= 0:
+        return None
+    r, p0, v = mp.sqrt(r2), cm + Lm * u0, Lm * (n / mp.norm(n))
+    lo, hi, strips = -r, r, []
+    for _ in range(int(rng.integers(1, 4))):
+        S, w = rng.standard_normal(d), 10 ** rng.uniform(-9, -1) * size
+        alpha, beta = (mp.fsum(mp.mpf(float(S[i])) * P[i] for i in range(d)) for P in (p0, v))
+        end = r * rng.choice([-1, 1]) * (1 - mp.mpf(10) ** rng.uniform(-12, -3))
+        inward = -mp.sign(end) * mp.sign(beta) * (1 if rng.random() < 0.8 else -1)
+        y = float(alpha + beta * end + inward * w)
+        a1, a2 = ((mp.mpf(y) + sgn * w - alpha) / beta for sgn in (-1, 1))
+        lo, hi = max(lo, min(a1, a2)), min(hi, max(a1, a2))
+        strips.append(Measurement([y], Ellipsoid([0.0], [[w * w]]), S[None]))
+    if lo > hi:
+        return None
+    ends = [[(p0 + s * v)[i] for i in range(d)] for s in (lo, hi)]
+    exact = [_exact(C, x) for C in Cs]
+    return E, [exact, strips] if rng.random() < 0.5 else [exact + strips], ends

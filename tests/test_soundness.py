@@ -15,15 +15,25 @@ from pathlib import Path
 import mpmath as mp
 import numpy as np
 import pytest
-from _helpers import dyadic, dyadic_factor, exact_gauge2_nd, mp_membership, unit_sphere
+from _helpers import (
+    chain_case,
+    dyadic,
+    dyadic_factor,
+    exact_gauge2_nd,
+    mp_membership,
+    segment_case,
+    unit_sphere,
+)
 
 from setmem import (
     Ellipsoid,
+    EmptyIntersectionError,
     InconsistentMeasurementError,
     Measurement,
     SetMembershipFilter,
     minkowski_sum,
     predict,
+    predict_update,
     update,
 )
 
@@ -167,6 +177,87 @@ def test_inconsistent_exact_sensor_beyond_rounding_is_rejected():
     with pytest.raises(InconsistentMeasurementError):
         f.update([-2e5 + 1e-2], Ellipsoid.point([0.0]), [[0.0, 1.0, 0.0]])
     assert f.estimate is before
+
+
+@pytest.mark.parametrize("method", ["volume", "sdp", "trace"])
+def test_chains_of_nearly_parallel_exact_sensors_keep_the_truth(method):
+    """Issue 8.1(e): chains of 1..d exact sensors on one estimate, exactly consistent data.
+
+    Each plane nearly parallel to the last amplifies the estimate's hull error; a flat
+    result must carry it (or be widened off its hull).  Before: 216 of 900 such episodes
+    lost the truth at 60 digits (47 of 967 with random planes); after: none, none rejected,
+    and ``contains()`` agrees.
+    """
+    rng = np.random.default_rng([81, "volume sdp trace".split().index(method)])
+    lost = rejected = 0
+    for i in range(9):
+        case = chain_case((2, 3, 5)[i % 3], rng)
+        if case is None:
+            continue
+        E, batches, (x,) = case
+        f = SetMembershipFilter(E, method=method)
+        try:
+            for meas in batches:
+                f.update(meas)
+                g2, off, allow = mp_membership(f.estimate, [x])[0]
+                lost += not (g2 <= 1 + JUDGE_TOL and off <= allow and f.estimate.contains(x, tol=JUDGE_TOL))
+        except InconsistentMeasurementError:
+            rejected += 1
+    assert lost == 0 and rejected == 0
+
+
+#: cases (seeds of ``_helpers.segment_case``) that lost an end point or were rejected before the fix
+SEGMENT_SEEDS = (2, 172, 282, 316, 0, 1, 3, 4, 5, 6, 7, 8)
+
+
+@pytest.mark.parametrize("method", ["sdp", "fused", "volume", "trace"])
+def test_segment_cut_by_thin_strips_keeps_its_exact_end_points(method):
+    """Issue 8.1(a): exact sensors (d - 1 of them) make a segment; thin strips cut near its ends.
+
+    The exact set's end points (60 digits) must stay in the result, and the (consistent)
+    data must not be rejected.  Before: 5 of ~880 random cases lost one (sdp by gauge^2 - 1
+    = 4e-6, closed forms 9e-6: a thin strip's offset cancelled far from the origin, and was
+    not relaxed by the segment's hull error) and one was rejected (the first four seeds
+    here fail so); after: none.
+    """
+    lost = rejected = 0
+    for s in SEGMENT_SEEDS:
+        rng = np.random.default_rng([82, s])
+        d = (2, 3, 5)[s % 3]
+        case = segment_case(d, rng)
+        if case is None:
+            continue
+        E, batches, ends = case
+        R = E
+        try:
+            for meas in batches:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    if method == "fused":
+                        R = predict_update(R, Ellipsoid.point(np.zeros(d)), meas, method="sdp")
+                    else:
+                        R = update(R, meas, method=method)
+        except EmptyIntersectionError:
+            rejected += 1
+            continue
+        lost += _misses(R, ends)
+    assert lost == 0 and rejected == 0
+
+
+def test_chained_exact_sensor_inconsistent_beyond_rounding_is_rejected():
+    """After a chain, a plane that misses the segment by 1e-6 (far more than rounding) is rejected."""
+    rng = np.random.default_rng(84)
+    case = None
+    while case is None:
+        case = chain_case(3, rng)
+    E, _, (x,) = case
+    f = SetMembershipFilter(E, method="volume")
+    C1, C2 = np.array([1.0, 0.5, -0.25]), np.array([0.25, 1.0, 0.5])
+    f.update([float(C1 @ x)], Ellipsoid.point([0.0]), C1[None])
+    f.update([float(C2 @ x)], Ellipsoid.point([0.0]), C2[None])
+    size = float(np.sqrt(E.eig[0][-1]))
+    with pytest.raises(InconsistentMeasurementError):
+        f.update([float(C1 @ x) + 1e-3 * size], Ellipsoid.point([0.0]), C1[None])
 
 
 # ----------------------------------------------------------------------------
