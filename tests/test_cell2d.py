@@ -368,29 +368,27 @@ def test_bad_inputs_raise_clear_errors():
         SafeReachableSet(E, [3.0, 0.0])
     with pytest.raises(ValueError, match="at least one"):
         SafeReachableSet(E, np.zeros((0, 2)))
-    with pytest.raises(ValueError, match=r"pursuer 1 .*inside"):
-        SafeReachableSet(E, [[3.0, 0.0], [0.5, 0.1], [-2.0, -2.0]])
-    with pytest.raises(ValueError, match=r"pursuer 2 .*on the estimate"):
-        SafeReachableSet(E, [[3.0, 0.0], [-2.0, 2.0], [1.0, 0.0]])  # on the boundary
+    # pursuers inside or on the estimate impose no constraint (tests/test_reachable.py)
+    assert SafeReachableSet(E, [[3.0, 0.0], [0.5, 0.1], [-2.0, -2.0]]).inside.tolist() == [False, True, False]
+    assert SafeReachableSet(E, [[3.0, 0.0], [-2.0, 2.0], [1.0, 0.0]]).inside.tolist() == [False, False, True]
     with pytest.raises(ValueError, match="pursuers 0 and 2 coincide"):
         SafeReachableSet(E, [[3.0, 0.0], [-2.0, 2.0], [3.0, 0.0]])
     with pytest.raises(TypeError, match=r"setmem.Ellipsoid"):
         SafeReachableSet(([0.0, 0.0], np.eye(2)), good)
     with pytest.raises(ValueError, match=r"2-D or 3-D"):
         SafeReachableSet(Ellipsoid(np.zeros(4), np.eye(4)), np.ones((3, 4)) * 5)
-    with pytest.raises(ValueError, match=r"pursuer 0 .*inside"):
-        SafeReachableSet(Ellipsoid.point([1.0, 1.0]), [[1.0, 1.0], [3.0, 3.0]])
+    point = Ellipsoid.point([1.0, 1.0])
+    assert SafeReachableSet(point, [[1.0, 1.0], [3.0, 3.0]]).inside.tolist() == [True, False]
     S = SafeReachableSet(E, good)
     with pytest.raises(ValueError, match="explicit"):
         S.flux(method="adjoint")
     with pytest.raises(ValueError, match="index"):
         S.flux(7)
-    # a degenerate (rank-1) estimate: a pursuer on the segment is rejected,
-    # one just off it is accepted
+    # a degenerate (rank-1) estimate: a pursuer on the segment is inside (bounds nothing),
+    # one just off it is outside
     seg = Ellipsoid([0.0, 0.0], [[1.0, 0.0], [0.0, 0.0]])
-    with pytest.raises(ValueError, match="pursuer 0"):
-        SafeReachableSet(seg, [[0.5, 0.0], [3.0, 3.0]])
-    SafeReachableSet(seg, [[0.5, 1e-3], [3.0, 3.0]])
+    assert SafeReachableSet(seg, [[0.5, 0.0], [3.0, 3.0]]).inside.tolist() == [True, False]
+    assert SafeReachableSet(seg, [[0.5, 1e-3], [3.0, 3.0]]).inside.tolist() == [False, False]
 
 
 def test_inputs_are_read_only_and_kept():
