@@ -92,9 +92,29 @@ def _status_kind(status):
     return status.split(":")[0]
 
 
+def _iterate_lost_by_cvxpy(fast_calls, ref_calls):
+    """cvxpy raises on a Clarabel failure and drops its last iterate; the direct path keeps it.
+
+    The route re-solves from that iterate (setmem.sdp_route.conditioned_solve),
+    so from such a call on the fast path may take more rounds than the reference.
+    """
+    k = len(ref_calls) - 1
+    return (
+        len(fast_calls) > len(ref_calls)
+        and ref_calls[k][1] is None
+        and _status_kind(ref_calls[k][0]) == "solver_error"
+        and _status_kind(fast_calls[k][0]) == "solver_error"
+    )
+
+
 def _assert_same(op, label):
     fast, fast_calls, fast_warned = _run("clarabel", op)
     ref, ref_calls, ref_warned = _run("cvxpy", op)
+    if _iterate_lost_by_cvxpy(fast_calls, ref_calls):
+        # the reference fell back to the closed form; the fast path's extra round may only do better
+        assert not isinstance(fast, str) and not isinstance(ref, str), label
+        assert fast.volume <= ref.volume * (1.0 + VOLUME_RTOL), f"{label}: {fast.volume} vs {ref.volume}"
+        return ref_calls
     assert len(fast_calls) == len(ref_calls) >= 1, label
     for (sf, tf), (sr, tr) in zip(fast_calls, ref_calls):
         assert _status_kind(sf) == _status_kind(sr), f"{label}: status {sf!r} != {sr!r}"
