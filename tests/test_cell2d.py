@@ -461,11 +461,23 @@ def test_nearly_unbounded_cell_area_is_resolved():
     assert S.area == pytest.approx(shoelace(q), rel=NEAR_UNBOUNDED_RTOL)
 
 
-def test_unresolved_quadrature_warns_at_the_caller():
-    # Sigma = 0 and an uncovered arc of -1e-9: a spike ~1e9 long, beyond 30 halvings
+def test_spike_at_a_pole_is_graded_not_halved():
+    # Sigma = 0 and an uncovered arc of -1e-9: a spike ~1e9 long, beyond 30 halvings, but
+    # the pieces end 1e-9 before a pole of their owner's ray length: graded sub-intervals
     ang = np.array([0.0, np.pi / 2, 3 * np.pi / 2 - 1e-9])
-    S = SafeReachableSet(Ellipsoid.point([0.0, 0.0]), 2.0 * np.column_stack([np.cos(ang), np.sin(ang)]))
+    P = 2.0 * np.column_stack([np.cos(ang), np.sin(ang)])
+    S = SafeReachableSet(Ellipsoid.point([0.0, 0.0]), P)
     assert S.bounded
+    assert S.area == pytest.approx(voronoi_cell(np.zeros(2), P)[0], rel=1e-6)
+
+
+def test_unresolved_quadrature_warns_at_the_caller(monkeypatch):
+    # a spiky cell (as in test_spiky_cell_area_is_resolved), coarse nodes and no halvings allowed
+    import pursuit.cell2d.quadrature as quadrature
+
+    monkeypatch.setattr(quadrature, "_MAX_REFINE", 0)
+    E, P, _ = random_bounded_config(np.random.default_rng(208), n_pursuers=3)
+    S = SafeReachableSet(E, P, gauss_nodes=3, subintervals=1)
     with pytest.warns(QuadratureWarning, match="halvings") as record:
         S.area
     assert record[0].filename == __file__  # attributed to the caller, not to pursuit's internals

@@ -15,8 +15,12 @@ the work is split by idea, each module documenting its own mathematics:
 * :mod:`~pursuit.cell2d.ownership`: the exact boundedness certificate, the
   ownership scan and the breakpoints between owners (Hermite guess and
   safeguarded Newton, sliver detection);
-* :mod:`~pursuit.cell2d.quadrature`: Gauss-Legendre nodes on the pieces,
-  adaptive halving, and the fused first pass that shares the Newton step's
+* :mod:`~pursuit.cell2d.search`: the complete ownership search, seeded
+  with the pursuers' closest points and certified (unimodal ``kappa_i``),
+  so that no piece of any width is missed;
+* :mod:`~pursuit.cell2d.quadrature`: Gauss-Legendre nodes on the pieces
+  (graded towards a nearby pole of the owner's ray length), adaptive
+  halving, and the fused first pass that shares the Newton step's
   evaluation with the nodes (a typical cell costs two boundary evaluations);
 * :mod:`~pursuit.cell2d.integrands`: area (Green's theorem) and the
   explicit and implicit area fluxes (paper eqs. 6, 8) over those nodes;

@@ -33,6 +33,7 @@ of numpy calls per evaluation small: ``u^T v = Re(u conj(v))``,
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import NamedTuple, Protocol
@@ -45,9 +46,17 @@ __all__ = ["Boundary", "EllipseBoundary", "Frames", "SegmentBoundary", "boundary
 
 #: Signs of the two roots ``2 phi = gamma +- beta`` of a validity endpoint equation.
 _PLUS_MINUS = np.array([1.0, -1.0])
+#: Newton steps of the secular equation of a closest point (monotone, quadratic).
+_SECULAR_MAX_ITER = 60
 #: The junctions of a smooth closed arc: only its start ``T = 0``.
 _ONE_JUNCTION = np.array([0.0])
 _ONE_JUNCTION.flags.writeable = False
+_NO_SEEDS = np.empty(0)
+_NO_SEEDS.flags.writeable = False
+#: An ellipse is thin when the substitution's factor ``k = (alpha/beta)^(1/2)`` exceeds this ...
+THIN_K = 4.0
+#: ... and then gets this many extra ownership-search samples, evenly spaced along its flat sides.
+FLAT_SEEDS = 32
 
 
 class Frames(NamedTuple):
@@ -87,6 +96,16 @@ class Boundary(Protocol):
         """True when the parametrisation is one smooth periodic arc (no kink at ``T = 0``)."""
         ...
 
+    @property
+    def seeds(self) -> np.ndarray:
+        """Extra parameters for the ownership search (the flat sides of a thin ellipse), (S,)."""
+        ...
+
+    @property
+    def resolution(self) -> float:
+        """Parameter scale of the finest feature of the parametrisation (1 unless E is thin)."""
+        ...
+
     def frames(self, T: np.ndarray) -> Frames:
         """``a, a', n, n'`` at parameters ``T`` (m,)."""
         ...
@@ -96,6 +115,10 @@ class Boundary(Protocol):
 
         ``P`` (N, 2) are the pursuers, ``dP`` (N,) the offsets ``p_i - mu`` as complex numbers.
         """
+        ...
+
+    def closest_parameters(self, dP: np.ndarray) -> np.ndarray:
+        """Parameters ``T*_i`` (K,) of the closest points of E to the points ``mu + dP`` (K,) outside E."""
         ...
 
 
@@ -118,7 +141,34 @@ class EllipseBoundary:
 
     period = 2.0 * math.pi
     smooth = True
-    junctions = _ONE_JUNCTION
+
+    @functools.cached_property
+    def junctions(self) -> np.ndarray:
+        """``T = 0``, and for a thin ellipse the :attr:`seeds` too (cuts for the quadrature's pieces)."""
+        if self.k <= THIN_K:
+            return _ONE_JUNCTION
+        out = np.concatenate([_ONE_JUNCTION, np.sort(np.mod(self.seeds, self.period))])
+        out.flags.writeable = False
+        return out
+
+    @property
+    def resolution(self) -> float:
+        """Parameter scale of the finest feature: 1, or ``1/k^2 ~ sqrt(beta/alpha)`` (flat sides) if thin."""
+        return 1.0 if self.k <= THIN_K else 1.0 / (self.k * self.k)
+
+    @functools.cached_property
+    def seeds(self) -> np.ndarray:
+        """``FLAT_SEEDS`` parameters evenly spaced in the eccentric anomaly if E is thin (k > ``THIN_K``).
+
+        The substitution ``psi`` squeezes the flat sides of a very thin
+        ellipse into ``~sqrt(beta / alpha)`` of the period; the support point
+        of eccentric anomaly ``t`` has ``psi = atan2(alpha sin t, k beta cos t)``.
+        """
+        if self.k <= THIN_K:
+            return _NO_SEEDS
+        alpha, beta = math.sqrt(self.lam[0]), math.sqrt(self.lam[1])
+        t = (np.arange(FLAT_SEEDS) + 0.5) * (2.0 * math.pi / FLAT_SEEDS)
+        return np.arctan2(alpha * np.sin(t), (self.k * beta) * np.cos(t))
 
     @property
     def size(self) -> float:
@@ -174,6 +224,31 @@ class EllipseBoundary:
         owner = np.arange(P.shape[0]).repeat(2)
         return np.concatenate([psi, psi + math.pi]), np.concatenate([owner, owner])
 
+    def closest_parameters(self, dP: np.ndarray) -> np.ndarray:
+        """``psi`` of the closest points of E to ``mu + dP`` (K,), all outside E.
+
+        In the eigenframe ``x = R^T dP`` the closest point has the normal
+        ``n ∝ (x_1 / (l_1 + t), x_2 / (l_2 + t))`` with ``t > 0`` the root of
+        the secular equation ``s(t) = sum_k l_k x_k^2 / (l_k + t)^2 = 1``;
+        ``s`` is convex and decreasing, so Newton's method from the lower
+        bound ``max_k (sqrt(l_k) |x_k| - l_k)`` increases monotonically to
+        the root.  Then ``tan psi = n_2 / (k n_1)``.
+        """
+        x = dP * self.rot0.conjugate()
+        if self.lam[0] == 0.0:  # a point: T is the absolute normal angle
+            return np.angle(dP)
+        l1, l2 = self.lam
+        c1, c2 = l1 * x.real**2, l2 * x.imag**2
+        t = np.maximum(np.maximum(np.sqrt(c1) - l1, np.sqrt(c2) - l2), 0.0)
+        for _ in range(_SECULAR_MAX_ITER):
+            g1, g2 = 1.0 / (l1 + t), 1.0 / (l2 + t)
+            s = c1 * g1 * g1 + c2 * g2 * g2
+            step = (s - 1.0) / (2.0 * (c1 * g1**3 + c2 * g2**3))
+            t = t + np.maximum(step, 0.0)
+            if not (step > 1e-15 * (t + l2)).any():
+                break
+        return np.arctan2(x.imag / (l2 + t) / self.k, x.real / (l1 + t))
+
 
 @dataclass(frozen=True, eq=False)
 class SegmentBoundary:
@@ -196,6 +271,8 @@ class SegmentBoundary:
 
     smooth = False
     area = 0.0
+    seeds = _NO_SEEDS
+    resolution = 1.0
 
     @property
     def size(self) -> float:
@@ -252,6 +329,22 @@ class SegmentBoundary:
                 Ts.append(start + rel[inside])
                 owners.append(np.nonzero(inside)[0])
         return np.concatenate(Ts), np.concatenate(owners)
+
+    def closest_parameters(self, dP: np.ndarray) -> np.ndarray:
+        """``T`` of the closest points of the segment to ``mu + dP`` (K,), all off the segment.
+
+        With ``s = dP^T v`` and ``h = dP^T n0``: a flat side if ``|s| < L``
+        (``n0`` if ``h > 0``), else the end cap of the sign of ``s``.
+        """
+        v = self.v_c
+        L = self.half
+        j1, j2, j3 = self.junctions[1:].tolist()
+        x = dP * v.conjugate()  # (s, h) as a complex number
+        s, h = x.real, x.imag
+        cap_plus = np.mod(np.angle((x - L) * 1j), 2.0 * math.pi)  # n = -n0 e^{iT}: T = angle(e / -n0)
+        cap_minus = j2 + np.mod(np.angle((x + L) * -1j), 2.0 * math.pi)
+        flat = np.where(h > 0.0, j1 + (L - s), j3 + (s + L))
+        return np.where(s >= L, cap_plus, np.where(s <= -L, cap_minus, flat))
 
 
 def boundary_of(center: np.ndarray, shape: np.ndarray) -> EllipseBoundary | SegmentBoundary:

@@ -13,8 +13,9 @@ from ..errors import UnboundedCellError
 from .boundary import boundary_of
 from .integrands import center_flux_explicit, center_flux_implicit, flux_terms, green_area, ray_strip_area
 from .ownership import Arcs, Brackets, brackets, certify, exact_arcs
-from .quadrature import GAUSS_NODES, MIN_SUBINTERVALS, Nodes, fused_nodes, initial_nodes, refined
+from .quadrature import GAUSS_NODES, MIN_SUBINTERVALS, Nodes, Poles, fused_nodes, initial_nodes, refined
 from .rays import Rays
+from .search import complete_samples, count_changes, sample_brackets, sorted_samples
 
 __all__ = ["Cell2D"]
 
@@ -60,7 +61,10 @@ class Cell2D:
     ``bounded`` is an exact certificate (up to ``BOUNDED_RTOL``) that every
     normal ray of ``E`` is bounded by some pursuer; it is computed on
     construction, together with the ownership scan.  The exact pieces and
-    the quadrature nodes are computed when first needed and cached.
+    the quadrature nodes are computed when first needed and cached; the
+    pieces come from a certified search (:mod:`pursuit.cell2d.search`), so
+    a pursuer's piece is found however narrow it is (a pursuer at distance
+    ``delta`` from E owns one of width ``~sqrt(delta)``).
     """
 
     def __init__(
@@ -84,7 +88,8 @@ class Cell2D:
         self._estimate = estimate
         self._pursuers = P
         self._rays = Rays(boundary_of(estimate.center, estimate.shape), P[:, 0] + 1j * P[:, 1])
-        self._bounded, self._scan = certify(self._rays, P)
+        self._bounded, self._scan, self._samples, validity = certify(self._rays, P)
+        self._poles = Poles(*validity)
         # lazily computed private caches: the ownership brackets, the exact pieces,
         # the quadrature nodes, the flux terms
         self._brackets_cache: Brackets | None = None
@@ -151,9 +156,21 @@ class Cell2D:
 
     @property
     def _brackets(self) -> Brackets:
-        """Ownership changes of the scan, with Hermite starting guesses (cached)."""
+        """Ownership changes, with Hermite starting guesses (cached).
+
+        Those of the scan when the complete search
+        (:func:`pursuit.cell2d.search.complete_samples`) finds the same
+        number of owner changes (so each scan bracket holds exactly one
+        breakpoint and nothing was missed), else those of the search's samples.
+        """
         if self._brackets_cache is None:
-            self._brackets_cache = brackets(self._scan, self._rays.boundary.period)
+            period = self._rays.boundary.period
+            coarse = brackets(self._scan, period)
+            smp = complete_samples(self._rays, sorted_samples(*self._samples, period))
+            if count_changes(smp) == coarse.lo.size:
+                self._brackets_cache = coarse
+            else:
+                self._brackets_cache = sample_brackets(smp, period)
         return self._brackets_cache
 
     def _cache_arcs(self, arcs: Arcs) -> Arcs:
@@ -173,11 +190,11 @@ class Cell2D:
             self._require_bounded()
             start = None
             if self._arcs is None:
-                start = fused_nodes(self._rays, self._brackets, self._gauss, self._subintervals)
+                start = fused_nodes(self._rays, self._brackets, self._gauss, self._subintervals, self._poles)
                 if start is not None:
                     self._cache_arcs(start.arcs)
             if start is None:
-                start = initial_nodes(self._rays, self.arcs, self._gauss, self._subintervals)
+                start = initial_nodes(self._rays, self.arcs, self._gauss, self._subintervals, self._poles)
             self._nodes = refined(self._rays, start, self._gauss)
         return self._nodes
 

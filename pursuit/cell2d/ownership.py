@@ -9,7 +9,9 @@ parameters (closed form, :meth:`Boundary.validity_endpoints`) is an exact
 certificate.
 
 Ownership changes are bracketed by a scan of ``SCAN_POINTS`` parameter
-values (evaluated in the same pass as the certificate, with ``kappa'``),
+values (evaluated in the same pass as the certificate, with ``kappa'``;
+:mod:`pursuit.cell2d.search` proves that the scan missed no piece, or adds
+the samples that find it),
 started from the root of the cubic Hermite interpolant of the scan
 (:func:`brackets`) and refined by a vectorised, bracket-safeguarded Newton
 iteration on ``kappa_a - kappa_b`` with analytic derivatives
@@ -32,7 +34,8 @@ from .rays import Rays
 __all__ = ["Arcs", "Brackets", "Scan", "assemble_arcs", "brackets", "certify", "exact_arcs", "no_sliver"]
 
 #: Parameter values of the ownership scan (a piece shorter than the spacing,
-#: ``L / SCAN_POINTS``, with the same owner on both sides could be missed).
+#: ``L / SCAN_POINTS``, with the same owner on both sides is found by
+#: :mod:`pursuit.cell2d.search`, not by the scan).
 SCAN_POINTS = 96
 #: Relative tolerance (times the configuration's length scale) of the
 #: boundedness certificate: a pursuer bounds a ray when kappa > tol / scale.
@@ -90,12 +93,18 @@ def _unit_grid(m: int) -> np.ndarray:
     return x
 
 
-def certify(rays: Rays, P: np.ndarray, scan_points: int = SCAN_POINTS) -> tuple[bool, Scan]:
+def certify(
+    rays: Rays, P: np.ndarray, scan_points: int = SCAN_POINTS
+) -> tuple[bool, Scan, tuple[np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
     """The exact boundedness certificate (module doc) and the ownership scan, in one evaluation.
 
     ``P`` (N, 2) are the pursuers (``rays.pursuers`` as a real array).  A
     pursuer bounds a ray when ``kappa > BOUNDED_RTOL / scale``, ``scale``
-    the configuration's length scale.
+    the configuration's length scale.  Also returns every parameter
+    evaluated (validity endpoints, junctions, the boundary's seeds, the
+    scan) with ``kappa`` and ``kappa'`` there, the starting samples of
+    :func:`pursuit.cell2d.search.complete_samples`, and the validity
+    endpoints with their pursuers.
     """
     bnd = rays.boundary
     dP = rays.pursuers - bnd.mu
@@ -108,9 +117,9 @@ def certify(rays: Rays, P: np.ndarray, scan_points: int = SCAN_POINTS) -> tuple[
     K, dK = rays.kappa_slope(T)
     scan = Scan(scan_T, K[-scan_points:], dK[-scan_points:])
     nv = Tv.size
-    K = K[: nv + junctions.size]
-    K[np.arange(nv), own] = -np.inf  # a pursuer never bounds its own limiting ray
-    return bool(K.max(axis=1).min() > BOUNDED_RTOL / scale), scan
+    Kc = K[: nv + junctions.size].copy()
+    Kc[np.arange(nv), own] = -np.inf  # a pursuer never bounds its own limiting ray
+    return bool(Kc.max(axis=1).min() > BOUNDED_RTOL / scale), scan, (T, K, dK), (Tv, own)
 
 
 def brackets(scan: Scan, period: float) -> Brackets:
@@ -171,7 +180,9 @@ def refine_roots(rays: Rays, br: Brackets) -> tuple[np.ndarray, np.ndarray, np.n
 
     Newton's method with the analytic ``df/dT`` from the guesses ``br.x0``
     (the midpoint where a guess is outside its bracket), safeguarded by
-    bisection (vectorised over all brackets).
+    bisection (vectorised over all brackets).  A Newton step below
+    ``ROOT_STEP_TOL`` (scaled down for a bracket narrower than the scan
+    spacing, whose ``f`` varies on that smaller scale) ends the iteration.
 
     Returns
     -------
@@ -186,6 +197,9 @@ def refine_roots(rays: Rays, br: Brackets) -> tuple[np.ndarray, np.ndarray, np.n
         x = np.where((br.x0 > lo) & (br.x0 < hi), br.x0, 0.5 * (lo + hi))  # NaN fails the test
         pos = flo > 0.0
         idx = np.arange(x.size)
+        # brackets narrower than the scan spacing hold features of their own, smaller scale
+        bnd = rays.boundary
+        step_tol = ROOT_STEP_TOL * bnd.resolution * np.minimum(1.0, (hi - lo) * (SCAN_POINTS / bnd.period))
         for _ in range(_ROOT_MAX_ITER):
             K, dK = rays.kappa_slope(x)
             f = K[idx, ia] - K[idx, ib]
@@ -197,7 +211,7 @@ def refine_roots(rays: Rays, br: Brackets) -> tuple[np.ndarray, np.ndarray, np.n
             out = ~((new >= lo) & (new <= hi))
             new = np.where(out, 0.5 * (lo + hi), new)
             # quadratic convergence: after a Newton step of size h the error is ~h^2
-            done = (np.abs(new - x) <= ROOT_STEP_TOL) & ~out | (hi - lo <= ROOT_XTOL) | (f == 0.0)
+            done = (np.abs(new - x) <= step_tol) & ~out | (hi - lo <= ROOT_XTOL) | (f == 0.0)
             if done.all():
                 return new, x, K
             x = new

@@ -21,6 +21,7 @@ At every node the geometry of the cell boundary is evaluated once
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 import os
 import sys
@@ -34,7 +35,16 @@ from .boundary import Frames
 from .ownership import ROOT_STEP_TOL, Arcs, Brackets, assemble_arcs, no_sliver
 from .rays import Rays
 
-__all__ = ["GAUSS_NODES", "MIN_SUBINTERVALS", "Nodes", "Start", "fused_nodes", "initial_nodes", "refined"]
+__all__ = [
+    "GAUSS_NODES",
+    "MIN_SUBINTERVALS",
+    "Nodes",
+    "Poles",
+    "Start",
+    "fused_nodes",
+    "initial_nodes",
+    "refined",
+]
 
 #: Gauss-Legendre nodes per sub-interval.
 GAUSS_NODES = 8
@@ -44,6 +54,15 @@ MIN_SUBINTERVALS = 12
 #: relative to the area; observed errors are ~1e-10 at the default.
 QUAD_RTOL = 1e-3
 _MAX_REFINE = 30
+#: ... and stops (with the warning) rather than evaluate more than this many new nodes in one level.
+_MAX_NEW_NODES = 20_000
+#: The fused pass's first-order correction is used only if every Newton step is below this
+#: fraction of the narrowest piece (the integrands vary on the scale of a piece).
+FUSED_WIDTH_RTOL = 1e-5
+#: A piece ending closer than this fraction of its width to a pole of its owner's ray length is graded.
+POLE_GAP = 0.25
+#: ... and closer than this fraction of the period (ordinary pieces are left as they are).
+POLE_ATOL = 1e-3
 
 #: The directory of the :mod:`pursuit` package (warnings point outside it).
 _PACKAGE_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__))) + os.sep
@@ -90,6 +109,13 @@ class Nodes(NamedTuple):
     green: np.ndarray
 
 
+class Poles(NamedTuple):
+    """Validity endpoints ``T`` (V,) (``D_owner = 0``: poles of ``r_owner``) and their pursuers (V,)."""
+
+    T: np.ndarray
+    owner: np.ndarray
+
+
 class Subintervals(NamedTuple):
     """Sub-intervals ``[lo, lo + width]`` of the pieces and their owners, (S,) each."""
 
@@ -110,22 +136,69 @@ class Start(NamedTuple):
     arcs: Arcs
 
 
-def split_arcs(arcs: Arcs, period: float, subintervals: int) -> Subintervals:
+def split_arcs(arcs: Arcs, period: float, subintervals: int, poles: Poles | None = None) -> Subintervals:
     """Split the pieces into sub-intervals of at most ``period / subintervals``.
 
-    Plain Python: a few pieces, a dozen or two sub-intervals.
+    A piece ending closer than ``POLE_GAP`` times its width (and than
+    ``POLE_ATOL`` times the period) to a pole of its owner's ray length (a
+    validity endpoint, ``D = 0``, ``poles``) is graded geometrically
+    towards it (:func:`_graded_cuts`).  Plain Python: a few pieces, a dozen
+    or two sub-intervals.
     """
     hmax = period / subintervals
     sub_lo: list[float] = []
     width: list[float] = []
     sub_owner: list[int] = []
-    for start, stop, o in zip(arcs.lo.tolist(), arcs.hi.tolist(), arcs.owner.tolist()):
-        m = max(math.ceil((stop - start) / hmax), 1)
-        w = (stop - start) / m
-        sub_lo += [start + j * w for j in range(m)]
-        width += [w] * m
-        sub_owner += [o] * m
+    gaps = _pole_gaps(arcs, period, poles)
+    for k, (start, stop, o) in enumerate(zip(arcs.lo.tolist(), arcs.hi.tolist(), arcs.owner.tolist())):
+        cuts = [start, stop] if gaps is None else _graded_cuts(start, stop, *gaps[k])
+        for a, b in itertools.pairwise(cuts):
+            m = max(math.ceil((b - a) / hmax), 1)
+            w = (b - a) / m
+            sub_lo += [a + j * w for j in range(m)]
+            width += [w] * m
+            sub_owner += [o] * m
     return Subintervals(np.array(sub_lo), np.array(width), np.array(sub_owner, dtype=int))
+
+
+def _pole_gaps(arcs: Arcs, period: float, poles: Poles | None) -> list[tuple[float, float]] | None:
+    """Per piece the distances from its start back and from its end on to its owner's nearest pole.
+
+    A distance that is not close (:func:`split_arcs`) is ``inf``; None when none is (the common case).
+    """
+    if poles is None or poles.T.size == 0:
+        return None
+    near = np.minimum(POLE_GAP * (arcs.hi - arcs.lo), POLE_ATOL * period)[None, :]
+    other = (poles.owner[:, None] != arcs.owner[None, :]) * period  # pushes other owners' poles out of reach
+    after = np.mod(poles.T[:, None] - arcs.hi[None, :], period) + other  # (V, K)
+    before = np.mod(arcs.lo[None, :] - poles.T[:, None], period) + other
+    if not ((after < near).any() or (before < near).any()):
+        return None
+    after = np.where(after < near, after, np.inf).min(axis=0)
+    before = np.where(before < near, before, np.inf).min(axis=0)
+    return list(zip(before.tolist(), after.tolist()))
+
+
+def _graded_cuts(start: float, stop: float, before: float, after: float) -> list[float]:
+    """Cuts of ``[start, stop]`` at distances ``gap * 2^k`` from a pole ``gap`` beyond an end.
+
+    Each graded sub-interval is as wide as its distance to the pole, so the
+    Gauss rule converges at a fixed rate however close the pole is.
+    """
+    w = stop - start
+    left, right = [start], [stop]
+    if 0.0 < after < math.inf:
+        d = 2.0 * after
+        while d < 0.5 * w:
+            right.append(stop + after - d)
+            d *= 2.0
+    if 0.0 < before < math.inf:
+        d = 2.0 * before
+        lim = right[-1] - start
+        while d < 0.5 * lim:
+            left.append(start - before + d)
+            d *= 2.0
+    return left + right[::-1]
 
 
 def eval_nodes(
@@ -161,14 +234,16 @@ def eval_nodes(
     return Nodes(W, owner, a, da, n, dn, p, D, r, q, dq, green)
 
 
-def initial_nodes(rays: Rays, arcs: Arcs, gauss: int, subintervals: int) -> Start:
+def initial_nodes(rays: Rays, arcs: Arcs, gauss: int, subintervals: int, poles: Poles | None = None) -> Start:
     """Gauss nodes on the given pieces (no correction nodes)."""
-    sub = split_arcs(arcs, rays.boundary.period, subintervals)
+    sub = split_arcs(arcs, rays.boundary.period, subintervals, poles)
     nodes = eval_nodes(rays, sub, gauss)
     return Start(nodes, nodes.W.size, sub, arcs)
 
 
-def fused_nodes(rays: Rays, br: Brackets, gauss: int, subintervals: int) -> Start | None:
+def fused_nodes(
+    rays: Rays, br: Brackets, gauss: int, subintervals: int, poles: Poles | None = None
+) -> Start | None:
     """Breakpoints and quadrature nodes from one evaluation (smooth arc only), or None.
 
     The quadrature nodes are laid out with the Hermite guesses ``x0`` as
@@ -182,7 +257,8 @@ def fused_nodes(rays: Rays, br: Brackets, gauss: int, subintervals: int) -> Star
     the right owner ``b``, which adds ``delta (g_a(x0) - g_b(x0))`` to any
     integrand ``g``, i.e. two extra nodes with weights ``+-delta``.  The
     remaining error is ``O(delta^2)``, as for the Newton root itself.
-    Otherwise returns None and the caller refines the roots in full.  Needs
+    The steps must also be below ``FUSED_WIDTH_RTOL`` times the narrowest
+    piece's width.  Otherwise returns None and the caller refines the roots in full.  Needs
     a smooth periodic arc (``T = 0`` is no kink): full-rank or zero ``Sigma``.
 
     Returns the :class:`Start` whose nodes are the Gauss nodes followed by
@@ -194,7 +270,7 @@ def fused_nodes(rays: Rays, br: Brackets, gauss: int, subintervals: int) -> Star
     if not bnd.smooth or lo.size == 0:
         return None
     arcs0 = assemble_arcs(x0, ob, owner0, bnd.period, bnd.junctions)
-    sub = split_arcs(arcs0, bnd.period, subintervals)
+    sub = split_arcs(arcs0, bnd.period, subintervals, poles)
     nd = eval_nodes(rays, sub, gauss, extra_T=np.concatenate([x0, x0]), extra_owner=np.concatenate([oa, ob]))
     nb = x0.size
     M = nd.W.size - 2 * nb
@@ -206,7 +282,8 @@ def fused_nodes(rays: Rays, br: Brackets, gauss: int, subintervals: int) -> Star
         delta = -(Kx[idx, oa] - Kx[idx, ob]) / (dKx[idx, oa] - dKx[idx, ob])
     x1 = x0 + delta
     ok = bool(
-        (np.abs(delta) <= ROOT_STEP_TOL).all()  # False for NaN
+        (np.abs(delta) <= ROOT_STEP_TOL * bnd.resolution).all()  # False for NaN
+        and np.abs(delta).max() <= FUSED_WIDTH_RTOL * float((arcs0.hi - arcs0.lo).min())
         and ((x1 >= lo) & (x1 <= hi)).all()
         and no_sliver(Kx, oa, ob)[0].all()
     )
@@ -241,7 +318,8 @@ def refined(rays: Rays, start: Start, gauss: int) -> Nodes:
 
     A sub-interval whose Green integrand has Legendre tail coefficients
     above ``QUAD_RTOL`` (relative to the area) is halved, up to
-    ``_MAX_REFINE`` times; this resolves the sharp peaks of ``r`` in nearly
+    ``_MAX_REFINE`` times (or until one level would need more than
+    ``_MAX_NEW_NODES`` nodes); this resolves the sharp peaks of ``r`` in nearly
     unbounded cells without cost in the common case.  Issues a
     :class:`pursuit.errors.QuadratureWarning` if that is not enough.
     """
@@ -251,7 +329,7 @@ def refined(rays: Rays, start: Start, gauss: int) -> Nodes:
     thresh = QUAD_RTOL * abs(0.5 * np.dot(todo.W, todo.green)) / rays.boundary.period
     for level in range(_MAX_REFINE + 1):
         bad = _needs_halving(todo.green[:n_gauss], gauss, thresh)
-        if level == _MAX_REFINE or not bad.any():
+        if level == _MAX_REFINE or not bad.any() or np.count_nonzero(bad) * gauss > _MAX_NEW_NODES:
             if bad.any():
                 _warn_outside_package(
                     f"2-D cell quadrature did not reach its accuracy after {_MAX_REFINE} halvings "
