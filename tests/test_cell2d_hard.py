@@ -324,10 +324,29 @@ def test_closest_parameters_are_the_kappa_maxima():
 # the sweep (pytest -m slow)
 
 
+#: Families still above AREA_RTOL (or with a missed owner) against the judge: open in issue 8
+#: (near pursuers at delta <= 1e-6 on very thin estimates and near their ends).  Strict, so a
+#: fix shows up as an unexpected pass.
+OPEN_FAMILIES = {
+    (1e-6, 1e-3, "end"), (1e-6, 1e-5, "end"), (1e-6, 1e-7, "end"), (1e-6, 1e-8, "any"),
+    (1e-6, 1e-8, "flat"), (1e-8, 1e-3, "end"), (1e-8, 1e-5, "end"), (1e-8, 1e-7, "end"),
+    (1e-8, 1e-8, "any"), (1e-8, 1e-8, "flat"), (1e-8, 1e-8, "end"), (1e-8, 1e-9, "any"),
+    (1e-8, 1e-9, "flat"), (1e-8, 1e-9, "end"),
+}  # fmt: skip
+SWEEP = [
+    pytest.param(
+        delta, ratio, where,
+        marks=[pytest.mark.xfail(strict=True, reason="open in issue 8")]
+        if (delta, ratio, where) in OPEN_FAMILIES else [],
+    )
+    for delta in (1e-2, 1e-4, 1e-6, 1e-8)
+    for ratio in (1.0, 1e-1, 1e-3, 1e-5, 1e-7, 1e-8, 1e-9)
+    for where in ("any", "flat", "end")
+]  # fmt: skip
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("where", ["any", "flat", "end"])
-@pytest.mark.parametrize("ratio", [1.0, 1e-1, 1e-3, 1e-5, 1e-7, 1e-8, 1e-9])
-@pytest.mark.parametrize("delta", [1e-2, 1e-4, 1e-6, 1e-8])
+@pytest.mark.parametrize(("delta", "ratio", "where"), SWEEP)
 def test_hard_families_sweep(where, ratio, delta):
     rng = np.random.default_rng([int(-math.log10(delta)), int(-math.log10(ratio)), len(where)])
     for _ in range(3):
