@@ -3,11 +3,19 @@
 The public API: the :class:`Ellipsoid` value object; the outer bounds
 :func:`minkowski_sum`, :func:`intersection` and the filter steps
 :func:`predict`, :func:`update`, :func:`predict_update` (with
-:class:`Measurement`); the :class:`SetMembershipFilter`; the method names
+:class:`Measurement`); the :class:`SetMembershipFilter` and its :class:`FilterHistory`; the method names
 :data:`METHODS` / :data:`STEP_METHODS`; the owner of re-solved SDPs,
 :class:`SDPProblems`; the errors; and two numerical helpers shared with
 :mod:`pursuit`, :func:`rank_tolerance` and :func:`secular_multiplier`.
 """
+
+import importlib.metadata as _metadata
+
+try:  # one source of truth: the installed distribution's metadata (pyproject.toml)
+    __version__: str = _metadata.version("setmem-pursuit")
+except _metadata.PackageNotFoundError:  # run from a source tree that was never installed
+    __version__ = "0+unknown"
+
 
 from ._tolerances import rank_tolerance
 from ._validation import METHODS, STEP_METHODS
@@ -19,6 +27,7 @@ from .errors import (
     SolverFallbackWarning,
 )
 from .filter import SetMembershipFilter
+from .history import FilterHistory
 from .measurements import Measurement
 from .operations import intersection, minkowski_sum, predict, predict_update, update
 from .projection import secular_multiplier
@@ -29,12 +38,14 @@ __all__ = [
     "STEP_METHODS",
     "Ellipsoid",
     "EmptyIntersectionError",
+    "FilterHistory",
     "InconsistentMeasurementError",
     "Measurement",
     "SDPProblems",
     "SetMembershipError",
     "SetMembershipFilter",
     "SolverFallbackWarning",
+    "__version__",
     "intersection",
     "minkowski_sum",
     "predict",

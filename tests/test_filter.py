@@ -293,3 +293,340 @@ def test_pure_functions_use_one_problem_cache_per_thread():
         t.join()
     work("main")
     assert len({id(p) for p in seen.values()}) == 3
+
+
+# ----------------------------------------------------------------------------
+# the model kept on the filter (filterpy's convention): stored defaults, per-call overrides,
+# update(None) skips, run() returns a FilterHistory; every set checked against the pure functions
+def _model(d=3, seed=0):
+    """A prior and a stored model: 3-D state, 2-D disturbance through B, a 2-D sensor through C."""
+    rng = np.random.default_rng([23, d, seed])
+    A, B, W, sensors = _system(d, rng)
+    C, V = sensors[-1]
+    prior = Ellipsoid.ball(rng.standard_normal(d), 2.0)
+    return prior, dict(disturbance=W, A=A, B=B, noise=V, C=C), rng
+
+
+def _simulate(prior, model, n_steps, rng, skip=()):
+    """Truths ``(K, n)`` and measurements from the model; x_0, w and v drawn inside their sets."""
+    x = _draw(prior, rng, boundary=False)
+    xs, ys = [], []
+    for k in range(n_steps):
+        x = model["A"] @ x + model["B"] @ _draw(model["disturbance"], rng, boundary=False)
+        xs.append(x)
+        ys.append(None if k in skip else model["C"] @ x + _draw(model["noise"], rng, boundary=False))
+    return np.array(xs), ys
+
+
+def _meas(model, y, noise=None, C=None):
+    return Measurement(y, model["noise"] if noise is None else noise, model["C"] if C is None else C)
+
+
+def _pure_step(E, y, model, method):
+    """Prior and posterior of one step by the pure functions (the independent path)."""
+    step = "sdp" if method == "fused" else method
+    P = setmem.predict(E, model["disturbance"], model["A"], model["B"], method=step)
+    if y is None:
+        return P, P
+    if method == "fused":
+        return P, setmem.predict_update(
+            E, model["disturbance"], _meas(model, y), model["A"], model["B"], method="fused"
+        )
+    return P, setmem.update(P, _meas(model, y), method=step)
+
+
+@pytest.mark.parametrize("method", ["volume", "trace", "sdp", "fused"])
+def test_stored_model_gives_the_pure_functions_sets(method):
+    """predict(), update(y), predict_update(y) with the stored model = the pure functions on its parts."""
+    prior, model, rng = _model()
+    _, ys = _simulate(prior, model, 2, rng)
+    f = SetMembershipFilter(prior, **model, method=method)
+    f.predict()
+    P, E = _pure_step(prior, ys[0], {**model}, "sdp" if method == "fused" else method)
+    assert f.estimate == P and f.prior is f.estimate
+    f.update(ys[0])
+    assert f.estimate == E and f.posterior is f.estimate
+    f.predict_update(ys[1])
+    fused = setmem.predict_update(
+        E, model["disturbance"], _meas(model, ys[1]), model["A"], model["B"], method=method
+    )
+    assert f.estimate == fused and f.posterior is f.estimate and f.prior == P  # the fused step forms no prior
+
+
+def test_call_arguments_override_the_stored_model():
+    """Each argument given wins over its stored part; the others stay the model's."""
+    prior, model, rng = _model()
+    W, A, B, V, C = (model[k] for k in ("disturbance", "A", "B", "noise", "C"))
+    W2, A2, W3 = Ellipsoid.ball([0.0, 0.1], 0.3), 0.5 * np.eye(3), Ellipsoid.ball([0.0, 0.0, 0.0], 0.2)
+    for kwargs, expected in [
+        ({"disturbance": W2}, setmem.predict(prior, W2, A, B, method="volume")),
+        ({"A": A2}, setmem.predict(prior, W, A2, B, method="volume")),
+        ({"disturbance": W3, "B": np.eye(3)}, setmem.predict(prior, W3, A, np.eye(3), method="volume")),
+    ]:
+        f = SetMembershipFilter(prior, **model, method="volume")
+        f.predict(**kwargs)
+        assert f.estimate == expected, kwargs
+    y, V2, C2 = C @ prior.center, Ellipsoid.ball([0.0, 0.0], 0.7), rng.standard_normal((2, 3))
+    y1, V1, C1 = [prior.center[0]], Ellipsoid.ball([0.0], 0.4), np.array([[1.0, 0.0, 0.0]])
+    y2 = C2 @ prior.center  # consistent with the prior through C2
+    other = Measurement(y1, V1, C1)
+    for args, kwargs, meas in [
+        ((y, V2), {}, Measurement(y, V2, C)),  # the stored C with the given noise
+        ((y2,), {"C": C2}, Measurement(y2, V, C2)),  # the stored noise with the given C
+        ((y2, V2, C2), {}, Measurement(y2, V2, C2)),
+        ((Measurement(y, V2),), {}, Measurement(y, V2, C)),  # the stored C: the default output matrix
+        ((other,), {}, other),
+        (([Measurement(y, V2), other],), {}, [Measurement(y, V2, C), other]),
+    ]:
+        f = SetMembershipFilter(prior, **model, method="volume")
+        f.update(*args, **kwargs)
+        assert f.estimate == setmem.update(prior, meas, method="volume"), (args, kwargs)
+    f = SetMembershipFilter(prior, **model, method="volume")
+    f.predict_update(y, disturbance=W2, A=A2)
+    assert f.estimate == setmem.predict_update(prior, W2, Measurement(y, V, C), A2, B, method="volume")
+    f = SetMembershipFilter(prior, **model, method="volume")
+    f.predict_update(W2, Measurement(y, V2))  # the pure function's order, the rest of the model stored
+    assert f.estimate == setmem.predict_update(prior, W2, Measurement(y, V2, C), A, B, method="volume")
+    f = SetMembershipFilter(prior, **model, method="volume")
+    f.predict_update(None, Measurement(y, V2), A2)  # that order with the stored disturbance
+    assert f.estimate == setmem.predict_update(prior, W, Measurement(y, V2, C), A2, B, method="volume")
+    f = SetMembershipFilter(prior, **model, method="volume")
+    y3 = C2 @ A @ prior.center  # consistent with the prediction through C2
+    f.predict_update(y=y3, noise=V2, C=C2)
+    assert f.estimate == setmem.predict_update(prior, W, Measurement(y3, V2, C2), A, B, method="volume")
+
+
+def test_update_none_skips_the_update():
+    """update(None) keeps the prediction (posterior = prior); predict_update(None) is a predict."""
+    prior, model, _ = _model()
+    f = SetMembershipFilter(prior, **model, method="volume")
+    f.predict()
+    predicted = f.estimate
+    f.update(None)
+    assert f.estimate is predicted and f.posterior is predicted and f.prior is predicted
+    g = SetMembershipFilter(prior, **model, method="volume")
+    g.predict_update(None)
+    assert g.estimate == predicted and g.prior is g.estimate and g.posterior is g.estimate
+    h = SetMembershipFilter(prior, method="volume")  # no model needed to skip
+    h.update(None)
+    assert h.estimate is prior and h.posterior is prior
+
+
+def _unit_ball_volume(n):
+    return math.pi ** (n / 2) / math.gamma(n / 2 + 1)
+
+
+@pytest.mark.parametrize("method", ["volume", "trace", "sdp", "fused"])
+def test_run_is_the_loop_of_steps_and_keeps_the_truth_inside(method):
+    """run(ys, truths=xs): the pure functions' sets step by step; margins <= 0, = an independent gauge."""
+    prior, model, rng = _model()
+    n_steps = 25 if method in ("volume", "trace") else 10
+    xs, ys = _simulate(prior, model, n_steps, rng, skip={3, 7})
+    f = SetMembershipFilter(prior, **model, method=method)
+    h = f.run(ys, truths=xs)
+    assert len(h) == n_steps and h.dim == 3
+    E = prior
+    for k, y in enumerate(ys):
+        P, E = _pure_step(E, y, model, method)
+        assert h.priors[k] == P and h[k] == E, k
+        np.testing.assert_array_equal(h.centers[k], E.center)
+        np.testing.assert_array_equal(h.shapes[k], E.shape)
+        vol = _unit_ball_volume(3) * math.sqrt(np.linalg.det(E.shape))
+        assert h.volumes[k] == pytest.approx(vol, rel=1e-9)
+        assert h.prior_volumes[k] == pytest.approx(_unit_ball_volume(3) * math.sqrt(np.linalg.det(P.shape)))
+        r = xs[k] - E.center
+        assert h.margins[k] == pytest.approx(math.sqrt(r @ np.linalg.solve(E.shape, r)) - 1.0, abs=1e-9)
+    assert np.all(h.margins <= 0.0), h.margins
+    assert h[3] is h.priors[3] and h[7] is h.priors[7]  # predict-only steps
+    assert f.estimate is h[-1] and f.posterior is h[-1] and f.prior is h.priors[-1]
+    np.testing.assert_array_equal(h.truths, xs)
+
+
+def test_run_equals_the_filters_own_calls_and_continues_the_state():
+    """run() = predict(); update(y) on a twin filter; a second run continues from the first."""
+    prior, model, rng = _model()
+    _, ys = _simulate(prior, model, 20, rng, skip={5})
+    f, g = (SetMembershipFilter(prior, **model, method="trace") for _ in range(2))
+    first, second = f.run(ys[:12]), f.run(iter(ys[12:]))
+    for k, y in enumerate(ys):
+        g.predict()
+        g.update(y)
+        h, j = (first, k) if k < 12 else (second, k - 12)
+        assert h[j] == g.estimate and h.priors[j] == g.prior, k
+
+
+def test_run_on_a_1d_model_takes_scalars():
+    """A 1-D model: the measurements a (K,) array of scalars, the truths a (K,) vector."""
+    W, V = Ellipsoid.ball([0.0], 0.1), Ellipsoid.ball([0.0], 0.2)
+    rng = np.random.default_rng(5)
+    x, xs, ys = 0.3, [], []
+    for _ in range(15):
+        x = 0.9 * x + rng.uniform(-0.1, 0.1)
+        xs.append(x)
+        ys.append(x + rng.uniform(-0.2, 0.2))
+    f = SetMembershipFilter(Ellipsoid.ball([0.0], 1.0), disturbance=W, A=[[0.9]], noise=V, method="volume")
+    h = f.run(np.array(ys), truths=np.array(xs))
+    E = Ellipsoid.ball([0.0], 1.0)
+    for k in range(15):
+        E = setmem.update(setmem.predict(E, W, [[0.9]], method="volume"), ([ys[k]], V), method="volume")
+        assert h[k] == E
+        assert h.margins[k] == pytest.approx(abs(xs[k] - E.center[0]) / math.sqrt(E.shape[0, 0]) - 1.0)
+    assert np.all(h.margins <= 0.0)
+
+
+@pytest.mark.parametrize(
+    "kwargs, error, match",
+    [
+        ({"disturbance": np.eye(3)}, TypeError, r"disturbance must be an Ellipsoid"),
+        ({"noise": [0.0, 0.0]}, TypeError, r"noise must be an Ellipsoid"),
+        ({"A": np.eye(2)}, ValueError, r"A must be a \(3, 3\) matrix, got shape \(2, 2\)"),
+        ({"A": np.full((3, 3), np.nan)}, ValueError, r"A contains NaN"),
+        ({"B": np.ones((3, 3))}, ValueError, r"B must be a \(3, 2\) matrix"),
+        ({"B": None}, ValueError, r"disturbance set is 2-D but the state is 3-D; pass B \(3 x 2\)"),
+        ({"C": np.ones((1, 3))}, ValueError, r"C must be a \(2, 3\) matrix"),
+        ({"C": None}, ValueError, r"noise set is 2-D but the state is 3-D; pass C \(2 x 3\)"),
+        ({"disturbance": None, "B": np.ones((2, 2))}, ValueError, r"B must be a \(3, k\) matrix"),
+        ({"noise": None, "C": np.ones((2, 2))}, ValueError, r"C must be a \(k, 3\) matrix"),
+        ({"method": "kalman"}, ValueError, r"method must be one of"),
+    ],
+)
+def test_bad_models_are_refused_naming_the_argument(kwargs, error, match):
+    prior, model, _ = _model()
+    with pytest.raises(error, match=match):
+        SetMembershipFilter(prior, **{**model, **kwargs})
+
+
+def test_missing_model_parts_and_bad_calls_are_clear_errors():
+    prior, model, _ = _model()
+    bare = SetMembershipFilter(prior, method="volume")
+    with pytest.raises(TypeError, match=r"predict needs a disturbance set: pass predict\(disturbance=W\)"):
+        bare.predict()
+    with pytest.raises(TypeError, match=r"needs its noise set.*SetMembershipFilter\(prior, noise=V"):
+        bare.update([0.0, 0.0])
+    with pytest.raises(TypeError, match=r"run needs a disturbance set: keep it on the filter"):
+        bare.run([None])
+    f = SetMembershipFilter(prior, **model, method="volume")
+    with pytest.raises(ValueError, match=r"at least one step"):
+        f.run([])
+    with pytest.raises(ValueError, match=r"truths must be a \(2, 3\) matrix, got shape \(3, 3\)"):
+        f.run([None, None], truths=np.zeros((3, 3)))
+    with pytest.raises(TypeError, match=r"disturbance twice"):
+        f.predict_update(model["disturbance"], [0.0, 0.0], disturbance=model["disturbance"])
+    with pytest.raises(TypeError, match=r"got 2 positional arguments"):
+        f.predict_update([0.0, 0.0], [0.0, 0.0])
+    with pytest.raises(TypeError, match=r"unexpected keyword argument\(s\) \['W'\]"):
+        f.predict_update([0.0, 0.0], W=model["disturbance"])
+    with pytest.raises(TypeError, match=r"needs the measurements"):
+        f.predict_update()
+    assert f.estimate is prior and f.prior is prior and f.posterior is prior
+
+
+@pytest.mark.parametrize("method", ["volume", "fused"])
+def test_a_failing_step_leaves_the_filter_as_it_was(method):
+    """An inconsistent measurement at step 2 of run(): the filter holds the sets after step 1."""
+    prior, model, rng = _model()
+    xs, ys = _simulate(prior, model, 4, rng)
+    bad = list(ys)
+    bad[2] = model["C"] @ xs[2] + 100.0  # no state of the prediction explains it
+    f = SetMembershipFilter(prior, **model, method=method)
+    with pytest.raises(InconsistentMeasurementError) as info:
+        f.run(bad)
+    ref = SetMembershipFilter(prior, **model, method=method).run(ys[:2])
+    assert f.estimate == ref[-1] and f.posterior == ref[-1] and f.prior == ref.priors[-1]
+    if hasattr(info.value, "__notes__"):
+        assert "step 2 of 4" in info.value.__notes__[0]
+    before = (f.estimate, f.prior, f.posterior)
+
+    def unchanged():
+        assert (f.estimate, f.prior, f.posterior) == before
+        assert all(a is b for a, b in zip((f.estimate, f.prior, f.posterior), before, strict=True))
+
+    for call in (lambda: f.update(bad[2]), lambda: f.predict_update(bad[2])):
+        with pytest.raises(InconsistentMeasurementError):
+            call()
+        unchanged()
+    with pytest.raises(ValueError, match=r"A must be a \(3, 3\) matrix"):
+        f.predict(A=np.eye(2))
+    unchanged()
+    with pytest.raises(ValueError, match=r"y has length 3 but the noise set is 2-D"):
+        f.run([ys[2], [1.0, 2.0, 3.0]])  # step 1 fails: step 0 is kept
+    assert f.estimate == SetMembershipFilter(ref[-1], **model, method=method).run(ys[2:3])[-1]
+
+
+def test_measurement_vectors_in_the_layouts_people_pass():
+    """With the stored noise, y as (m,), (m, 1), (1, m) or a list gives the same set."""
+    prior, model, rng = _model()
+    _, ys = _simulate(prior, model, 1, rng)
+    expected = setmem.update(prior, _meas(model, ys[0]), method="volume")
+    for y in (ys[0], ys[0].reshape(-1, 1), ys[0].reshape(1, -1), list(ys[0])):
+        f = SetMembershipFilter(prior, **model, method="volume")
+        f.update(y)
+        assert f.estimate == expected, np.shape(y)
+
+
+# ----------------------------------------------------------------------------
+# FilterHistory: a frozen record with arrays, indexing and a plot
+def _history(truths=True):
+    prior, model, rng = _model()
+    xs, ys = _simulate(prior, model, 15, rng, skip={4})
+    return SetMembershipFilter(prior, **model, method="volume").run(ys, truths=xs if truths else None)
+
+
+def test_history_is_a_frozen_sequence_of_ellipsoids():
+    import dataclasses
+
+    h = _history()
+    assert len(h) == 15 and h[0] is h.posteriors[0] and h[-1] is h.posteriors[14]
+    assert list(h) == list(h.posteriors) and all(isinstance(E, Ellipsoid) for E in h)
+    assert h.centers.shape == (15, 3) and h.shapes.shape == (15, 3, 3) and h.volumes.shape == (15,)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        h.volumes = None
+    with pytest.raises(ValueError, match="read-only"):
+        h.volumes[0] = 1.0
+    assert repr(h).startswith("FilterHistory(15 steps, 3-D, final volume ") and len(repr(h)) < 100
+    assert _history(truths=False).margins is None
+    E = Ellipsoid.ball([0.0, 0.0], 1.0)
+    with pytest.raises(ValueError, match=r"one ellipsoid per step \(at least one\), got 0 and 0"):
+        setmem.history.FilterHistory((), ())
+    with pytest.raises(ValueError, match=r"got 1 and 2"):
+        setmem.history.FilterHistory((E,), (E, E))
+    with pytest.raises(TypeError, match=r"posteriors\[1\] must be an Ellipsoid"):
+        setmem.history.FilterHistory((E, E), (E, "E"))
+    with pytest.raises(ValueError, match=r"truths must be a \(1, 2\) matrix"):
+        setmem.history.FilterHistory((E,), (E,), truths=[[0.0, 0.0, 0.0]])
+
+
+def test_history_plot_draws_volumes_and_margins_with_labels():
+    matplotlib = pytest.importorskip("matplotlib")
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    h = _history()
+    vol, mar = h.plot()
+    assert vol.get_yscale() == "log" and "volume" in vol.get_ylabel()
+    assert "margin" in mar.get_ylabel() and mar.get_xlabel() == "step k"
+    assert vol.get_legend() is not None and mar.get_legend() is not None
+    np.testing.assert_array_equal(vol.lines[0].get_ydata(), h.prior_volumes)
+    np.testing.assert_array_equal(vol.lines[1].get_ydata(), h.volumes)
+    np.testing.assert_array_equal(mar.lines[0].get_ydata(), h.margins)
+    fig, ax = plt.subplots()
+    axes = h.plot(ax)  # one given axes: the margin on its twin, one legend for all
+    assert axes[0] is ax and len(axes) == 2 and ax.get_xlabel() == "step k"
+    assert len(ax.get_legend().get_texts()) == 4
+    fig.canvas.draw()
+    (only,) = _history(truths=False).plot()
+    assert only.get_ylabel() and only.get_xlabel() == "step k" and only.get_legend() is not None
+    plt.close("all")
+
+
+def test_docstring_examples_run():
+    """The filter's and the history's docstring examples give the outputs they show."""
+    import doctest
+
+    import setmem.filter
+    import setmem.history
+
+    for module in (setmem.filter, setmem.history):
+        result = doctest.testmod(module)
+        assert result.failed == 0, module.__name__
+    assert doctest.testmod(setmem.filter).attempted >= 5
