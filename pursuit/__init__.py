@@ -1,5 +1,13 @@
 """Uncertainty-aware multi-agent pursuit: safe-reachable sets, area flux, policies, simulation."""
 
+import importlib.metadata as _metadata
+
+try:  # one source of truth: the installed distribution's metadata (pyproject.toml)
+    __version__: str = _metadata.version("setmem-pursuit")
+except _metadata.PackageNotFoundError:  # run from a source tree that was never installed
+    __version__ = "0+unknown"
+
+
 from .batch import run_batch
 from .errors import (
     InfeasibleStepError,
@@ -19,7 +27,7 @@ from .reachable import SafeReachableSet
 from .results import BatchResult, EpisodeResult
 from .scenarios import Scenario, ScenarioSpec, random_scenario, random_scenarios
 from .sensing import Sensing
-from .simulation import PursuitConfig, simulate
+from .simulation import EpisodeStepper, PursuitConfig, simulate
 
 __all__ = [
     "EVADERS",
@@ -28,6 +36,7 @@ __all__ = [
     "DecidingPolicy",
     "Decision",
     "EpisodeResult",
+    "EpisodeStepper",
     "Evader",
     "Filter",
     "FilterFactory",
@@ -49,6 +58,7 @@ __all__ = [
     "SensingModel",
     "SolverAccuracyWarning",
     "UnboundedCellError",
+    "__version__",
     "make_evader",
     "make_policy",
     "random_scenario",

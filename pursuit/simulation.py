@@ -27,10 +27,12 @@ Theorem 1 is checked in discrete time at every step: the relative growth of
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields, is_dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
+from numpy.linalg import norm
 
 from setmem import Ellipsoid, minkowski_sum
 
@@ -44,7 +46,7 @@ from .reachable import SafeReachableSet
 from .results import EpisodeResult
 from .sensing import Sensing
 
-__all__ = ["FILTERS", "POLICIES", "EpisodeResult", "PursuitConfig", "simulate"]
+__all__ = ["FILTERS", "POLICIES", "EpisodeResult", "EpisodeStepper", "PursuitConfig", "simulate"]
 
 #: Evader speeds up to ``evader_speed * (1 + SPEED_RTOL)`` are within the configuration's bound.
 SPEED_RTOL = 1e-12
@@ -158,13 +160,39 @@ class _Plan:
 _RECORDED = ("evader", "pursuers", "center", "shape", "area", "min_distance", "max_eig", "inside", "fallback")
 
 
-class _Episode:
-    """The state of one running episode: its parts (private copies), positions and records."""
+class EpisodeStepper:
+    """One running episode, advanced one measurement interval at a time (what :func:`simulate` runs).
 
-    def __init__(self, scenario: Any, evader: str | Evader, cfg: PursuitConfig) -> None:
-        self.cfg = cfg
+    ``EpisodeStepper(scenario, evader, config, rng=seed)``, then ``step()``
+    until ``done``, is ``simulate(scenario, evader, config, rng=seed)`` bit
+    for bit; :meth:`result` gives its :class:`EpisodeResult`.  :meth:`step`
+    may take the pursuers' and/or the evader's velocities from outside (a
+    learning agent).  State: ``evader_position`` (d,), ``pursuer_positions``
+    (N, d), ``filter.estimate``, ``steps`` (intervals done), ``capture_time``.
+
+    Parameters
+    ----------
+    scenario, evader, config, rng
+        As in :func:`simulate`; ``evader`` None: every :meth:`step` is given
+        the evader's velocity (labelled ``"external"``).
+    record : bool
+        Keep :func:`simulate`'s records (one or two cell constructions per
+        step); False: the state only, the policy asked only when used.
+    """
+
+    def __init__(
+        self,
+        scenario: Any,
+        evader: str | Evader | None,
+        config: PursuitConfig | None = None,
+        *,
+        rng: RngLike = 0,
+        record: bool = True,
+    ) -> None:
+        cfg = self.config = PursuitConfig() if config is None else config
+        self.rng = as_rng(rng)
         self.policy = copy.deepcopy(cfg.make_policy())
-        self.evader = copy.deepcopy(as_evader(evader, cfg.evader_speed))
+        self.evader = None if evader is None else copy.deepcopy(as_evader(evader, cfg.evader_speed))
         speed = getattr(self.evader, "speed", None)
         if isinstance(speed, (int, float)) and speed > cfg.evader_speed * (1 + SPEED_RTOL):
             raise ValueError(
@@ -174,96 +202,146 @@ class _Episode:
         self.sensing = copy.deepcopy(cfg.sensing)
         self.filter = make_filter(cfg.filter, scenario.estimate)
         self.reach = Ellipsoid.ball(np.zeros(scenario.dim), cfg.evader_speed * cfg.dt)
-        self.e = np.array(scenario.evader, dtype=float)
-        self.P = np.array(scenario.pursuers, dtype=float)
+        self.evader_position = np.array(scenario.evader, dtype=float)
+        self.pursuer_positions = np.array(scenario.pursuers, dtype=float)
+        self.recording, self.steps = bool(record), 0
         self.records: dict[str, list[Any]] = {k: [] for k in _RECORDED}
         self.increases: list[float] = []
+        self._plan: _Plan | None = None
+        if self.recording:
+            self._record(self.plan())
+        self.capture_time = 0.0 if self.distance() <= cfg.capture_radius else None  # starts captured
+
+    @property
+    def captured(self) -> bool:
+        """Some pursuer is within ``capture_radius`` of the evader."""
+        return self.capture_time is not None
+
+    @property
+    def done(self) -> bool:
+        """Captured, or ``max_steps`` intervals done (a timeout): :meth:`step` may not be called again."""
+        return self.captured or self.steps >= self.config.max_steps
 
     def plan(self) -> _Plan:
-        """The policy's decision on the current estimate and pursuers."""
-        estimate = self.filter.estimate
-        d = decide(self.policy, estimate, self.P)
+        """The policy's decision on the current state (asked once per state, then kept)."""
+        self._plan = self._plan if self._plan is not None else self._decide()
+        return self._plan
+
+    def policy_velocities(self) -> np.ndarray:
+        """The library policy's velocities for the current state, shape (N, d) (a copy)."""
+        return np.array(self.plan().velocities)
+
+    def _decide(self, given: Any = None) -> _Plan:
+        """The policy's plan, or one of velocities ``given`` from outside (checked: (N, d), finite)."""
+        estimate, P = self.filter.estimate, self.pursuer_positions
+        if given is not None:
+            U = np.array(given, dtype=float)
+            if U.shape != P.shape or not np.all(np.isfinite(U)):
+                raise ValueError(f"pursuer velocities must be finite, of shape {P.shape}; got {given!r}")
+            no_cell = (None, np.zeros(P.shape[0], dtype=bool))  # nothing recorded: no cell needed
+            return _Plan(U, *(outside_cell(estimate, P) if self.recording else no_cell), False)
+        d = decide(self.policy, estimate, P)
         if d.cell is None:
-            cell, inside = outside_cell(estimate, self.P)
+            cell, inside = outside_cell(estimate, P)
         else:
-            cell, inside = d.cell, np.asarray(estimate.contains(self.P, tol=CONTAINS_TOL), dtype=bool)
+            cell, inside = d.cell, np.asarray(estimate.contains(P, tol=CONTAINS_TOL), dtype=bool)
         return _Plan(np.asarray(d.velocities, dtype=float), cell, inside, bool(d.fallback))
 
-    def record(self, plan: _Plan | None) -> None:
+    def step(self, pursuer_velocities: Any = None, evader_velocity: Any = None) -> None:
+        """Advance one measurement interval (steps 1-4 of the module docstring).
+
+        ``pursuer_velocities`` (N, d) and ``evader_velocity`` (d,), when
+        given, are held through the interval (the evader's within
+        ``config.evader_speed``, else a ``ValueError``: the filter's prediction
+        must contain its motion); by default the policy's (re-planned at every
+        substep, as in :func:`simulate`) and the evader strategy's.
+        """
+        if self.done:
+            raise RuntimeError(f"the episode is over ({'captured' if self.captured else 'timeout'})")
+        plan = self.plan() if pursuer_velocities is None else self._decide(pursuer_velocities)
+        self.steps += 1
+        self.capture_time = self._interval(plan, lambda: self._decide(pursuer_velocities), evader_velocity)
+        self._filter_step()
+        self._plan = None
+        if self.recording:
+            self._record(None if self.captured else self.plan())
+
+    def _record(self, plan: _Plan | None) -> None:
         """Append the current state; ``plan`` None at capture (no cell: area nan)."""
         E, rec = self.filter.estimate, self.records
-        if plan is None:
-            area = float("nan")
-        else:
-            area = plan.cell.measure if plan.cell is not None else float("inf")
-        rec["fallback"].append(plan is not None and plan.fallback)
-        rec["evader"].append(self.e.copy())
-        rec["pursuers"].append(self.P.copy())
-        rec["center"].append(np.array(E.center))
-        rec["shape"].append(np.array(E.shape))
-        rec["area"].append(area)
-        rec["min_distance"].append(self.distance())
-        rec["max_eig"].append(float(E.eig[0][-1]))
-        rec["inside"].append(bool(E.contains(self.e, tol=CONTAINS_TOL)))
+        area = float("nan") if plan is None else float("inf") if plan.cell is None else plan.cell.measure
+        e, P, fallback = self.evader_position, self.pursuer_positions, plan is not None and plan.fallback
+        row = [e.copy(), P.copy(), np.array(E.center), np.array(E.shape), area, self.distance()]
+        row += [float(E.eig[0][-1]), bool(E.contains(e, tol=CONTAINS_TOL)), fallback]
+        for key, value in zip(_RECORDED, row, strict=True):
+            rec[key].append(value)
 
     def distance(self) -> float:
         """Smallest true pursuer-evader distance."""
-        return float(np.min(np.linalg.norm(self.P - self.e, axis=1)))
+        return float(np.min(np.linalg.norm(self.pursuer_positions - self.evader_position, axis=1)))
 
-    def evader_velocity(self, rng: np.random.Generator) -> np.ndarray:
-        """The evader's velocity, checked: shape (d,), finite."""
-        v = np.asarray(self.evader(self.e, self.P, rng), dtype=float)
-        if v.shape != self.e.shape or not np.all(np.isfinite(v)):
-            raise ValueError(
-                f"evader {label_of(self.evader)} returned {v!r}; "
-                f"expected a finite velocity of shape {self.e.shape}"
-            )
+    def _evader_velocity(self, given: Any) -> np.ndarray:
+        """The evader's velocity (given, else its strategy's), checked: shape (d,), finite."""
+        e, P, vmax = self.evader_position, self.pursuer_positions, self.config.evader_speed * (1 + SPEED_RTOL)
+        if given is None and self.evader is None:
+            raise ValueError("this episode has no evader strategy: pass step(..., evader_velocity=...)")
+        v = np.array(given if given is not None else cast(Evader, self.evader)(e, P, self.rng), float)
+        if v.shape != e.shape or not np.all(np.isfinite(v)) or (given is not None and norm(v) > vmax):
+            who = "the given evader velocity" if given is not None else f"evader {label_of(self.evader)}"
+            raise ValueError(f"{who} is {v!r}; expected a finite velocity of shape {e.shape}, |v| <= {vmax}")
         return v
 
-    def interval(self, step: int, plan: _Plan, rng: np.random.Generator) -> float | None:
-        """Move through measurement interval ``step`` (control substeps); the capture time or None."""
-        cfg = self.cfg
+    def _interval(self, plan: _Plan, replan: Callable[[], _Plan], evader_velocity: Any) -> float | None:
+        """Move through the current interval (control substeps); the capture time or None."""
+        cfg = self.config
         h = cfg.dt / cfg.substeps
         growth, hit = [], None
         for sub in range(1, cfg.substeps + 1):  # control between two measurements
             if sub > 1:
-                plan = self.plan()
-            v = self.evader_velocity(rng)
-            P_next = self.P + h * plan.velocities
-            growth.append(_area_increase(self.filter.estimate, plan, P_next))
-            self.e = self.e + h * v
-            self.P = P_next
+                plan = replan()
+            v = self._evader_velocity(evader_velocity)
+            P_next = self.pursuer_positions + h * plan.velocities
+            if self.recording:
+                growth.append(_area_increase(self.filter.estimate, plan, P_next))
+            self.evader_position = self.evader_position + h * v
+            self.pursuer_positions = P_next
             if self.distance() <= cfg.capture_radius:
-                hit = (step - 1) * cfg.dt + sub * h
+                hit = (self.steps - 1) * cfg.dt + sub * h
                 break
-        self.increases.append(float(np.nanmax(growth)) if np.any(~np.isnan(growth)) else float("nan"))
+        if self.recording:
+            self.increases.append(float(np.nanmax(growth)) if np.any(~np.isnan(growth)) else float("nan"))
         return hit
 
-    def filter_step(self, rng: np.random.Generator) -> None:
+    def _filter_step(self) -> None:
         """Measure (noise bounds from a cheap outer bound of the prediction), predict, update."""
         predicted = minkowski_sum(self.filter.estimate, self.reach, method="trace")
-        measurements = self.sensing.measure(self.e, self.P, predicted, rng)
+        measurements = self.sensing.measure(self.evader_position, self.pursuer_positions, predicted, self.rng)
         self.filter.predict(self.reach)
         self.filter.update(measurements)
 
-    def result(self, capture_time: float | None, meta: dict[str, Any] | None) -> EpisodeResult:
-        """The recorded episode, labelled."""
-        cfg = self.cfg
+    def result(self, meta: dict[str, Any] | None = None) -> EpisodeResult:
+        """The recorded episode so far, labelled (needs ``record=True``)."""
+        if not self.recording:
+            raise RuntimeError("this episode was run with record=False: it has no records")
+        cfg = self.config
+        strategy = "external" if self.evader is None else label_of(self.evader)
         labels: dict[str, Any] = {
-            "strategy": label_of(self.evader),
+            "strategy": strategy,
             "policy": label_of(cfg.policy),
             "filter": label_of(cfg.filter),
         }
         labels.update(meta or {})
         arrays = {k: np.array(v) for k, v in self.records.items()}
         t = np.arange(len(arrays["area"])) * cfg.dt
-        if capture_time is not None:
-            t[-1] = capture_time  # the last record holds the state at capture (mid-interval with substeps)
+        if (
+            self.capture_time is not None
+        ):  # the last record: the state at capture (mid-interval with substeps)
+            t[-1] = self.capture_time
         return EpisodeResult(
             t=t,
             area_increase=np.array(self.increases, dtype=float),
-            captured=capture_time is not None,
-            capture_time=capture_time,
+            captured=self.capture_time is not None,
+            capture_time=self.capture_time,
             meta=labels,
             **arrays,
         )
@@ -295,29 +373,15 @@ def simulate(
     Returns
     -------
     EpisodeResult
-
-    Notes
-    -----
-    The policy, evader and sensing objects are deep-copied for the episode,
-    so state they keep does not leak from one episode into the next.
+        The policy, evader and sensing objects are deep-copied for the
+        episode, so state they keep does not leak into the next.
     """
     cfg = PursuitConfig() if config is None else config
     gen = as_rng(rng)
-    ep = _Episode(scenario, evader, cfg)
-    plan = ep.plan()
-    ep.record(plan)
-    capture_time = 0.0 if ep.distance() <= cfg.capture_radius else None  # the scenario starts captured
-    step = 1
-    while capture_time is None and step <= cfg.max_steps:
-        capture_time = ep.interval(step, plan, gen)
-        ep.filter_step(gen)
-        if capture_time is not None:
-            ep.record(None)
-            break
-        plan = ep.plan()
-        ep.record(plan)
-        step += 1
-    return ep.result(capture_time, meta)
+    ep = EpisodeStepper(scenario, evader, cfg, rng=gen)
+    while not ep.done:
+        ep.step()
+    return ep.result(meta)
 
 
 def _area_increase(estimate: Ellipsoid, plan: _Plan, P_next: np.ndarray) -> float:
