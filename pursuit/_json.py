@@ -27,6 +27,7 @@ import numpy as np
 #: suffix of the sibling key that records non-finite values
 SUFFIX = "_nonfinite"
 _KINDS = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
+_SCALARS = (float, int, str, bool, type(None))
 
 
 def _kind(x: float) -> str:
@@ -51,6 +52,13 @@ def _strict_list(values: list[Any], found: list[list[Any]], start: int) -> tuple
     out: list[Any] = []
     index = start
     for v in values:
+        if type(v) in _SCALARS:  # the common case, without the conversions below
+            if v != v or v in (math.inf, -math.inf):
+                found.append([index, _kind(v)])
+                v = None
+            out.append(v)
+            index += 1
+            continue
         v = _plain(v)
         if isinstance(v, list):
             inner, index = _strict_list(v, found, index)

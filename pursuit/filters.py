@@ -45,6 +45,9 @@ class FusedFilter:
         self.filter = SetMembershipFilter(prior, method=method)
         self._disturbance: Ellipsoid | None = None
 
+    def __repr__(self) -> str:
+        return f"FusedFilter(method={self.filter.method!r}, estimate={self.filter.estimate!r})"
+
     @property
     def estimate(self) -> Ellipsoid:
         """The wrapped filter's current estimate."""

@@ -33,7 +33,7 @@ import numpy as np
 
 from setmem import Ellipsoid
 
-from ._vocabulary import POLICIES, check_choice, check_speed, check_speeds
+from ._vocabulary import POLICIES, check_choice, check_speed, check_speeds, label_of
 from .cells import FluxMethod, check_flux_method
 from .errors import UnboundedCellError
 from .flux_step import FluxStep, broadcast_halfplanes, steer_against
@@ -117,9 +117,24 @@ class _SpeedPolicy:
         """Velocities of the pursuers, shape (N, d): ``decide(...).velocities``."""
         return self.decide(estimate, np.asarray(pursuers, dtype=float)).velocities
 
+    def _repr_args(self) -> list[str]:
+        """The constructor arguments shown by ``repr``."""
+        if self.speeds is None:
+            return [f"speed={self.speed}"]
+        # speed still sets the speed of a fallback given by name
+        return [f"speed={self.speed}"] * (self.speed != 1.0) + [f"speeds={self.speeds.tolist()}"]
+
     def __repr__(self) -> str:
-        bound = f"speeds={self.speeds.tolist()}" if self.speeds is not None else f"speed={self.speed}"
-        return f"{type(self).__name__}({bound})"
+        return f"{type(self).__name__}({', '.join(self._repr_args())})"
+
+
+def _part_repr(part: Policy | None, speed: float) -> str:
+    """A sub-policy in a ``repr``: its name if ``make_policy(name, speed)`` builds the same, else its repr."""
+    name = getattr(part, "name", None)
+    if isinstance(name, str) and name in POLICIES and repr(make_policy(name, speed)) == repr(part):
+        return repr(name)
+    text = repr(part)
+    return f"<{label_of(part)}>" if " at 0x" in text else text  # a user's function or object
 
 
 def _checked_fallback(fallback: Policy | str | None, speed: float) -> Policy | None:
@@ -168,6 +183,9 @@ class PointVoronoiPolicy(_SpeedPolicy):
     ) -> None:
         super().__init__(speed, speeds=speeds)
         self.on_unbounded = _checked_fallback(on_unbounded, self.speed)
+
+    def _repr_args(self) -> list[str]:
+        return [*super()._repr_args(), f"on_unbounded={_part_repr(self.on_unbounded, self.speed)}"]
 
     def decide(self, estimate: Ellipsoid, pursuers: np.ndarray) -> Decision:
         P = np.asarray(pursuers, dtype=float)
@@ -239,6 +257,13 @@ class AreaMinimizingPolicy(_SpeedPolicy):
         self.method = cast(FluxMethod, check_flux_method(method))
         self._step: FluxStep | None = None
         self._lock = threading.Lock()
+
+    def _repr_args(self) -> list[str]:
+        args = [*super()._repr_args(), f"fallback={_part_repr(self.fallback, self.speed)}"]
+        if self.halfplanes is not None:  # the shapes: the arrays would flood the repr
+            G, h = self.halfplanes
+            args.append(f"halfplanes=<G {np.shape(G)}, h {np.shape(h)}>")
+        return [*args, f"method={self.method!r}"]
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()

@@ -1,19 +1,17 @@
 """Results of the closed loop: one episode's arrays, a batch of episodes, their statistics.
 
 :class:`EpisodeResult` holds the recorded arrays of one episode
-(:func:`pursuit.simulate`) with JSON/NPZ export and a plot;
-:class:`BatchResult` the episodes of :func:`pursuit.run_batch` with the
-settings that made them; :func:`summarize` the statistics of
-``summary.json``.
+(:func:`pursuit.simulate`), :class:`BatchResult` the episodes of
+:func:`pursuit.run_batch` with the settings that made them.  Both are data:
+strict JSON and NPZ files that read back exactly (:mod:`pursuit.results_io`),
+tidy pandas frames (:mod:`pursuit.results_pandas`) and plots;
+:meth:`BatchResult.summary` gives the statistics of ``summary.json``
+(:class:`~pursuit.results_summary.BatchSummary`, :func:`summarize`).
 """
 
 from __future__ import annotations
 
-import json
-import math
-import statistics
-from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field, is_dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -21,10 +19,14 @@ import numpy as np
 
 from setmem import Ellipsoid
 
+from . import _json
+from . import results_io as _io
+from .results_summary import BatchSummary, summarize
+
 if TYPE_CHECKING:
     from .simulation import PursuitConfig
 
-__all__ = ["BatchResult", "EpisodeResult", "summarize"]
+__all__ = ["BatchResult", "BatchSummary", "EpisodeResult", "summarize"]
 
 
 def _no_fallback() -> np.ndarray:
@@ -113,82 +115,93 @@ class EpisodeResult:
             **{k: v for k, v in self.meta.items() if k != "config"},
         }
 
+    def __repr__(self) -> str:
+        labels = "".join(f"{k}={self.meta[k]!r}, " for k in ("policy", "strategy") if k in self.meta)
+        return (
+            f"EpisodeResult({labels}steps={self.steps}, captured={bool(self.captured)}, "
+            f"capture_time={self.capture_time!r})"
+        )
+
     # -- export ------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready export (inverse: :meth:`from_dict`)."""
+        """The arrays as (nested) lists, the outcome and the labels (inverse: :meth:`from_dict`).
+
+        Non-finite values stay Python floats here; :meth:`to_json` writes them as strict JSON.
+        """
         out: dict[str, Any] = {k: getattr(self, k).tolist() for k in self.ARRAYS}
         out.update(captured=bool(self.captured), capture_time=self.capture_time, meta=self.meta)
         return out
 
-    def to_json(self, path: str | Path) -> None:
-        """Write :meth:`to_dict` as JSON to ``path``."""
-        Path(path).write_text(json.dumps(self.to_dict(), default=_json_default))
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> EpisodeResult:
+        """The episode of a :meth:`to_dict` export, or of a parsed :meth:`to_json` text.
+
+        Strict-JSON ``_nonfinite`` entries are folded back; a header, if any, is checked.
+        """
+        return cls(
+            **_io.episode_fields(_io.check_header(data, _io.EPISODE_FORMAT, legacy_ok=True), cls.ARRAYS)
+        )
+
+    def to_json(self, path: str | Path | None = None) -> str:
+        """Strict JSON (RFC 8259) of the episode, written to ``path`` if given; returns the text.
+
+        A header (``format``, ``format_version``, the package ``version``) and
+        :meth:`to_dict`; inf and nan are ``null`` with a sibling
+        ``"<key>_nonfinite"`` entry (:mod:`pursuit._json`).  Labels in ``meta``
+        must be JSON data (numpy scalars become numbers, tuples lists).
+        """
+        data = {**_io.header(_io.EPISODE_FORMAT), **_io.episode_strict(self, self.ARRAYS)}
+        return _io.write_text(_io.dumps_strict(data), path)
+
+    @classmethod
+    def from_json(cls, path_or_text: str | Path) -> EpisodeResult:
+        """The episode of a :meth:`to_json` export: a file path or the JSON text itself.
+
+        ``from_json(r.to_json())`` equals ``r`` array by array (dtypes, inf and nan included).
+        """
+        return cls.from_dict(_io.loads(_io.read_text(path_or_text)))
 
     def to_npz(self, path: str | Path) -> None:
-        """Write the arrays, outcome and meta (as JSON) to a compressed ``.npz`` (no pickles)."""
-        np.savez_compressed(
-            path,
-            **{k: getattr(self, k) for k in self.ARRAYS},
-            captured=self.captured,
-            capture_time=np.nan if self.capture_time is None else self.capture_time,
-            meta=json.dumps(self.meta, default=_json_default),
-        )
+        """Write the arrays as arrays and the outcome and labels as JSON (``metadata``) to a ``.npz``.
+
+        Compressed, no pickles: read it with :meth:`from_npz` or ``numpy.load(path)``.
+        """
+        meta = {**_io.header(_io.EPISODE_FORMAT), "captured": bool(self.captured)}
+        meta.update(capture_time=self.capture_time, meta=self.meta)
+        np.savez_compressed(path, **{k: getattr(self, k) for k in self.ARRAYS}, metadata=_io.dumps(meta))
 
     @classmethod
     def from_npz(cls, path: str | Path) -> EpisodeResult:
-        """Read a :meth:`to_npz` file."""
+        """Read a :meth:`to_npz` file (also the older layout with ``captured``/``capture_time``/``meta``)."""
         with np.load(path, allow_pickle=False) as z:
-            ct = float(z["capture_time"])
-            return cls(
-                **{k: z[k] for k in cls.ARRAYS if k in z.files},
-                captured=bool(z["captured"]),
-                capture_time=None if np.isnan(ct) else ct,
-                meta=json.loads(str(z["meta"])),
-            )
+            arrays = {k: z[k] for k in cls.ARRAYS if k in z.files}
+            if "meta" not in z.files:
+                m = _io.metadata_from_npz(z, _io.EPISODE_FORMAT)
+            else:  # the layout before the header
+                ct = float(z["capture_time"])
+                m = {"captured": bool(z["captured"]), "capture_time": None if np.isnan(ct) else ct}
+                m["meta"] = _json.from_strict(_io.loads(str(z["meta"])))
+        return cls(**arrays, captured=bool(m["captured"]), capture_time=m["capture_time"], meta=m["meta"])
 
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> EpisodeResult:
-        """The result of a :meth:`to_dict` export."""
-        arrays = {
-            k: np.asarray(data[k], dtype=bool if k in ("inside", "fallback") else float)
-            for k in cls.ARRAYS
-            if k in data
-        }
-        return cls(**arrays, captured=data["captured"], capture_time=data["capture_time"], meta=data["meta"])
+    def to_pandas(self) -> Any:
+        """A tidy :class:`pandas.DataFrame`, one row per record ``j = 0..T`` (needs the pandas extra).
+
+        Columns: ``step``, ``t``, ``evader_x``, ``evader_y`` (``evader_z``),
+        ``pursuer{i}_x``, ... for every pursuer, ``center_x``, ...,
+        ``shape_xx``, ``shape_xy``, ... (upper triangle of ``Sigma``),
+        ``area`` (``A_E``: area in 2-D, volume in 3-D), ``min_distance``,
+        ``max_eig``, ``inside``, ``fallback`` and ``area_increase`` (row ``j``:
+        the move from record ``j``; nan in the last row).
+        """
+        from .results_pandas import episode_frame
+
+        return episode_frame(self)
 
     def plot(self, ax: Any = None, snapshot: int | None = None, show_cell: bool = True) -> Any:
         """Trajectories and the estimate at ``snapshot`` (default: the last record); needs matplotlib."""
         from .plot import plot_episode
 
         return plot_episode(self, ax=ax, snapshot=snapshot, show_cell=show_cell)
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if is_dataclass(o) and not isinstance(o, type):
-        return asdict(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
-def summarize(episodes: Sequence[EpisodeResult]) -> dict[str, Any]:
-    """Aggregate statistics of a list of :class:`EpisodeResult` (one ``summary.json`` block)."""
-    n = len(episodes)
-    times = [e.capture_time for e in episodes if e.captured and e.capture_time is not None]
-    incs = [x for x in (e.max_area_increase for e in episodes) if not math.isnan(x)]
-    return {
-        "episodes": n,
-        "captured": len(times),
-        "capture_rate": len(times) / n if n else float("nan"),
-        "median_capture_time": statistics.median(times) if times else None,
-        "timeouts": n - len(times),
-        "containment_violations": int(sum(e.containment_violations for e in episodes)),
-        "max_area_increase_between_updates": max(incs) if incs else None,
-        # share of pursuer decisions taken by the fallback (cell undefined or unbounded)
-        "fallback_fraction": float(np.mean(np.concatenate([e.fallback for e in episodes]))) if n else None,
-    }
 
 
 @dataclass
@@ -199,8 +212,12 @@ class BatchResult:
     ----------
     episodes : list of EpisodeResult
         Policy-major, then scenario, then strategy.
-    config : PursuitConfig
+    config : PursuitConfig or dict
         The configuration (each policy's episodes ran it with that policy).
+        A batch read from a file has a :class:`PursuitConfig` again when
+        every part of it was given by name (filter, policy, fallback, a
+        :class:`~pursuit.sensing.Sensing`); with parts given as objects it
+        keeps their labels, ``config.to_dict()``, as a dict.
     seed : int
         The root seed of the per-episode generators.
     policies, strategies : tuple of str
@@ -210,11 +227,17 @@ class BatchResult:
     """
 
     episodes: list[EpisodeResult]
-    config: PursuitConfig
+    config: PursuitConfig | dict[str, Any]
     seed: int
     policies: tuple[str, ...]
     strategies: tuple[str, ...]
     extra: dict[str, Any] = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        return (
+            f"BatchResult({len(self.episodes)} episodes: policies={self.policies}, "
+            f"strategies={self.strategies}, seed={self.seed})"
+        )
 
     def select(self, policy: str | None = None, strategy: str | None = None) -> list[EpisodeResult]:
         """Episodes of one policy and/or strategy (by label)."""
@@ -225,17 +248,125 @@ class BatchResult:
             and (strategy is None or e.meta["strategy"] == strategy)
         ]
 
-    def summary(self, main_policy: str = "area_min") -> dict[str, Any]:
-        """The ``summary.json`` content: main policy per strategy, baselines, config."""
-        out: dict[str, Any] = {
-            "strategies": {},
-            "baselines": {},
-            "config": {**self.config.to_dict(), "seed": self.seed, **self.extra},
-        }
+    def config_dict(self) -> dict[str, Any]:
+        """The configuration as JSON-ready data (``PursuitConfig.to_dict()``)."""
+        return dict(self.config) if isinstance(self.config, dict) else self.config.to_dict()
+
+    def summary(self, main_policy: str = "area_min") -> BatchSummary:
+        """Statistics per policy and strategy (:class:`BatchSummary`; ``to_dict()`` is ``summary.json``).
+
+        ``strategies`` holds :func:`summarize` of ``main_policy`` per
+        strategy, ``baselines`` the same for every other policy, ``config``
+        the configuration, the root seed and :attr:`extra`.  ``str()`` of it
+        is the README table.
+        """
+        strategies: dict[str, Any] = {}
+        baselines: dict[str, Any] = {}
         for pol in self.policies:
             group = {s: summarize(self.select(pol, s)) for s in self.strategies}
             if pol == main_policy:
-                out["strategies"] = group
+                strategies = group
             else:
-                out["baselines"][pol] = group
-        return out
+                baselines[pol] = group
+        config = {**self.config_dict(), "seed": self.seed, **self.extra}
+        return BatchSummary(strategies, baselines, config, main_policy)
+
+    def plot(self, ax: Any = None, **kwargs: Any) -> Any:
+        """Capture-time distributions per policy and strategy with 95 % intervals (needs matplotlib).
+
+        Drawn by :func:`pursuit.plot.plot_batch` (keyword arguments passed on); returns its axes.
+        """
+        from .plot import plot_batch
+
+        return plot_batch(self, ax=ax, **kwargs)
+
+    # -- export ------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """Header, settings and every episode's :meth:`EpisodeResult.to_dict` (inverse: :meth:`from_dict`)."""
+        episodes = [e.to_dict() for e in self.episodes]
+        return {**_io.header(_io.BATCH_FORMAT), **self._settings(), "episodes": episodes}
+
+    def _settings(self) -> dict[str, Any]:
+        return {
+            "seed": self.seed,
+            "policies": list(self.policies),
+            "strategies": list(self.strategies),
+            "config": self.config_dict(),
+            # whether the config's parts were all names, so that reading rebuilds a PursuitConfig
+            "config_named": not isinstance(self.config, dict) and _io.config_named(self.config),
+            "extra": self.extra,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> BatchResult:
+        """The batch of a :meth:`to_dict` export or of a parsed :meth:`to_json` text (header checked)."""
+        _io.check_header(data, _io.BATCH_FORMAT)
+        settings = _json.from_strict({k: v for k, v in data.items() if k != "episodes"})
+        return cls._from_parts(settings, [EpisodeResult.from_dict(e) for e in data["episodes"]])
+
+    @classmethod
+    def _from_parts(cls, data: dict[str, Any], episodes: list[EpisodeResult]) -> BatchResult:
+        return cls(
+            episodes,
+            _io.config_from(data["config"], bool(data.get("config_named", False))),
+            int(data["seed"]),
+            tuple(data["policies"]),
+            tuple(data["strategies"]),
+            dict(data.get("extra") or {}),
+        )
+
+    def to_json(self, path: str | Path | None = None) -> str:
+        """Strict JSON (RFC 8259) of :meth:`to_dict`, written to ``path`` if given; returns the text.
+
+        ``from_json(b.to_json())`` equals ``b``: every episode array by array,
+        the seed, labels and config; tuples in :attr:`extra` come back as lists.
+        """
+        data = _json.to_strict({**_io.header(_io.BATCH_FORMAT), **self._settings()})
+        data["episodes"] = [_io.episode_strict(e, EpisodeResult.ARRAYS) for e in self.episodes]
+        return _io.write_text(_io.dumps_strict(data), path)
+
+    @classmethod
+    def from_json(cls, path_or_text: str | Path) -> BatchResult:
+        """The batch of a :meth:`to_json` export: a file path or the JSON text itself."""
+        return cls.from_dict(_io.loads(_io.read_text(path_or_text)))
+
+    def to_npz(self, path: str | Path) -> None:
+        """Every episode's arrays stacked (:mod:`pursuit.results_io`), the rest as JSON ``metadata``."""
+        arrays: dict[str, Any] = {}
+        for k in EpisodeResult.ARRAYS:
+            arrays.update(_io.stack([getattr(e, k) for e in self.episodes], k))
+        meta = {**_io.header(_io.BATCH_FORMAT), **self._settings()}
+        meta["episodes"] = [
+            {"captured": bool(e.captured), "capture_time": e.capture_time, "meta": e.meta}
+            for e in self.episodes
+        ]
+        np.savez_compressed(path, **arrays, metadata=_io.dumps(meta))
+
+    @classmethod
+    def from_npz(cls, path: str | Path) -> BatchResult:
+        """Read a :meth:`to_npz` file."""
+        with np.load(path, allow_pickle=False) as z:
+            m = _io.metadata_from_npz(z, _io.BATCH_FORMAT)
+            per: dict[str, Any] = {k: _io.unstack(z[k], z[f"{k}_shapes"]) for k in EpisodeResult.ARRAYS}
+        outcomes = m["episodes"]
+        if any(len(v) != len(outcomes) for v in per.values()):
+            raise ValueError(f"{path}: the stacked arrays do not hold {len(outcomes)} episodes")
+        episodes = [EpisodeResult(**{k: per[k][j] for k in per}, **outcomes[j]) for j in range(len(outcomes))]
+        return cls._from_parts(m, episodes)
+
+    def to_pandas(self, steps: bool = False) -> Any:
+        """A tidy :class:`pandas.DataFrame` of the batch (needs the pandas extra).
+
+        ``steps=False``: one row per episode, in task order: ``episode``
+        (index in :attr:`episodes`), ``policy``, ``strategy``, ``filter``,
+        ``scenario``, ``seed`` (the root seed), ``captured``,
+        ``capture_time`` (nan for a timeout), ``timeout``, ``steps``,
+        ``containment_violations``, ``max_area_increase``,
+        ``fallback_fraction``, then any further labels.  ``steps=True``: the
+        per-record frames of :meth:`EpisodeResult.to_pandas` of every
+        episode, concatenated, behind the keys ``episode``, ``policy``,
+        ``strategy``, ``filter``, ``scenario``, ``seed``.
+        """
+        from .results_pandas import batch_frame, batch_steps_frame
+
+        return batch_steps_frame(self) if steps else batch_frame(self)
