@@ -6,8 +6,10 @@ Run ``python examples/cell_gallery.py --out out/gallery``; writes PNG files
 * ``cell_2d.png``: three pursuers around an ellipse, boundary pieces by owner (Fig. 4);
 * ``policy_2d.png``: the same pursuers without (Sigma = 0) and with uncertainty,
   with the area-minimizing velocities (Fig. 7);
-* ``cell_3d.png``: six pursuers around an ellipsoid, surface by owner (Fig. 6),
-  when :mod:`pursuit.cell3d` is available.
+* ``cell_3d.png``: six pursuers around a shaded ellipsoid, cell surface by
+  owner, two views (Fig. 6), when :mod:`pursuit.cell3d` is available;
+* ``unbounded_2d.png``: two pursuers that do not surround the estimate: the
+  unbounded cell inside the frame, marked where it leaves it.
 """
 
 from __future__ import annotations
@@ -40,6 +42,10 @@ def main(argv=None):
     ax.figure.savefig(out / "cell_2d.png", dpi=120, bbox_inches="tight")
     plt.close(ax.figure)
 
+    ax = plot_cell(SafeReachableSet(E, P[:2]))
+    ax.figure.savefig(out / "unbounded_2d.png", dpi=120, bbox_inches="tight")
+    plt.close(ax.figure)
+
     P4 = np.array([[2.4, 0.6], [-0.4, 2.5], [-2.3, -0.3], [0.6, -2.6]])
     fig, axes = plt.subplots(1, 2, figsize=(10, 5))
     policy = AreaMinimizingPolicy(speed=1.0)
@@ -49,7 +55,7 @@ def main(argv=None):
     ):
         S = SafeReachableSet(est, P4)
         plot_cell(S, ax=ax, velocities=policy.velocities(S))
-        ax.set_title(f"{title}: area = {S.area:.3g}")
+        ax.set_title(f"{title}: area = {S.area:.3g} m^2")
     fig.savefig(out / "policy_2d.png", dpi=120, bbox_inches="tight")
     plt.close(fig)
 
@@ -62,7 +68,7 @@ def main(argv=None):
     except ImportError as exc:  # the 3-D cell is optional
         print(f"skipping the 3-D figure: {exc}")
     else:
-        ax = plot_cell(S3)
+        ax = plot_cell(S3)  # two views of the cell (its figure holds both)
         ax.figure.savefig(out / "cell_3d.png", dpi=120, bbox_inches="tight")
         plt.close(ax.figure)
     for f in sorted(out.glob("*.png")):

@@ -14,8 +14,8 @@ measurements:
 
 For each method the table gives the mean estimate volume relative to ``sdp``,
 the number of steps whose estimate missed the truth (must be 0), and the
-median wall time per step.  With matplotlib installed, the volume over time is
-saved to ``--out``.
+median wall time per step.  With matplotlib installed, each method's volume
+divided by the SDP's over time is saved to ``--out``/compare_filters.png.
 
 Run::
 
@@ -95,6 +95,12 @@ def table(dim, results):
 
 
 def plot(all_results, out):
+    """Save each method's volume divided by the SDP's at every step (1 = the SDP), per dimension.
+
+    The volumes themselves span decades and the four curves lie on top of
+    each other; their ratios to the SDP (``sdp`` itself is the line 1) show
+    the differences, which are a few per cent at most.
+    """
     try:
         import matplotlib
 
@@ -103,12 +109,19 @@ def plot(all_results, out):
     except ImportError:
         print("matplotlib not installed: no plot (pip install '.[plot]')")
         return None
-    fig, axes = plt.subplots(1, len(all_results), figsize=(5 * len(all_results), 3.6))
-    for ax, (dim, results) in zip(np.atleast_1d(axes), all_results.items()):
+    fig, axes = plt.subplots(1, len(all_results), figsize=(5.5 * len(all_results), 3.8), squeeze=False)
+    styles = {"sdp": ("k", "-", 2.0), "fused sdp": ("tab:orange", "--", 1.4),
+              "volume": ("tab:blue", "-", 1.2), "trace": ("tab:green", ":", 1.6)}  # fmt: skip
+    for ax, (dim, results) in zip(axes[0], all_results.items()):
+        ref = results["sdp"][0]
+        step = np.arange(1, len(ref) + 1)
         for m, (vol, _, _) in results.items():
-            ax.semilogy(vol, label=m, lw=1.2)
-        ax.set(title=f"{dim}-D tracking", xlabel="step", ylabel="estimate volume")
-        ax.legend()
+            colour, ls, lw = styles.get(m, (None, "-", 1.2))
+            ratio = vol / ref
+            ax.plot(step, ratio, color=colour, ls=ls, lw=lw, label=f"{m} (mean {np.mean(ratio):.4f})")
+        ax.set(title=f"{dim}-D tracking", xlabel="step", ylabel="estimate volume / SDP volume (-)")
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
     fig.tight_layout()
     out.mkdir(parents=True, exist_ok=True)
     path = out / "compare_filters.png"
@@ -117,11 +130,27 @@ def plot(all_results, out):
     return path
 
 
+def _positive(text):
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    return value
+
+
+def _non_negative(text):
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {value}")
+    return value
+
+
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--steps", type=int, default=200)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=Path("out/compare"))
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
+    parser.add_argument("--steps", type=_positive, default=200, help="filter steps per problem")
+    parser.add_argument("--seed", type=_non_negative, default=0, help="seed (2-D uses seed+2, 3-D seed+3)")
+    parser.add_argument("--out", type=Path, default=Path("out/compare"), help="directory of the plot")
     args = parser.parse_args(argv)
     all_results = {dim: compare(dim, args.steps, args.seed + dim) for dim in (2, 3)}
     for dim, results in all_results.items():

@@ -271,14 +271,14 @@ class BatchResult:
         config = {**self.config_dict(), "seed": self.seed, **self.extra}
         return BatchSummary(strategies, baselines, config, main_policy)
 
-    def plot(self, ax: Any = None, **kwargs: Any) -> Any:
+    def plot(self, ax: Any = None) -> Any:
         """Capture-time distributions per policy and strategy with 95 % intervals (needs matplotlib).
 
-        Drawn by :func:`pursuit.plot.plot_batch` (keyword arguments passed on); returns its axes.
+        Drawn by :func:`pursuit.plot.plot_batch`; returns its axes (one panel per strategy).
         """
         from .plot import plot_batch
 
-        return plot_batch(self, ax=ax, **kwargs)
+        return plot_batch(self, ax=ax)
 
     # -- export ------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:

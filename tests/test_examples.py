@@ -63,5 +63,52 @@ def test_pursuit_demo_steps_option(tmp_path):
 
 def test_cell_gallery(tmp_path):
     run(tmp_path, "cell_gallery.py", "--out", "gallery")
-    for name in ("cell_2d.png", "policy_2d.png", "cell_3d.png"):
+    for name in ("cell_2d.png", "unbounded_2d.png", "policy_2d.png", "cell_3d.png"):
         assert_png(tmp_path / "gallery" / name)
+
+
+@pytest.mark.parametrize("args", [("--steps", "0"), ("--seed", "-1"), ("--steps", "x"), ("--bogus",)])
+def test_compare_filters_bad_arguments(tmp_path, args):
+    env = dict(os.environ, MPLBACKEND="Agg")
+    proc = subprocess.run(
+        [sys.executable, str(EXAMPLES / "compare_filters.py"), *args],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=TIMEOUT_S,
+    )  # fmt: skip
+    assert proc.returncode == 2 and "usage:" in proc.stderr, proc.stderr
+    assert not any(tmp_path.iterdir())
+
+
+def test_compare_filters_plots_ratios_to_sdp(tmp_path):
+    """The plotted curves are each method's volume divided by the SDP's, step by step."""
+    import importlib.util
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    spec = importlib.util.spec_from_file_location("compare_filters", EXAMPLES / "compare_filters.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    vols = {
+        "sdp": [2.0, 4.0, 8.0],
+        "fused sdp": [1.0, 4.0, 6.0],
+        "volume": [2.0, 5.0, 8.0],
+        "trace": [3.0, 4.0, 9.0],
+    }
+    results = {m: (np.array(v), 0, [1e-3]) for m, v in vols.items()}
+    saved = []
+    real_close = plt.close
+    plt.close = lambda fig=None: saved.append(fig)  # keep the figure to read it back
+    try:
+        path = mod.plot({2: results}, tmp_path)
+    finally:
+        plt.close = real_close
+    assert_png(path)
+    (ax,) = saved[0].axes
+    lines = {ln.get_label().split(" (")[0]: ln.get_ydata() for ln in ax.get_lines()}
+    for m, v in vols.items():
+        np.testing.assert_allclose(lines[m], [a / b for a, b in zip(v, vols["sdp"])])
+    assert "SDP" in ax.get_ylabel()
+    real_close(saved[0])
