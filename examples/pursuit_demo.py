@@ -29,18 +29,38 @@ from pursuit.scenarios import random_scenario
 from pursuit.simulation import FILTERS, POLICIES, PursuitConfig, simulate
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument(
-        "--out", type=Path, default=Path("out/demo"), help="output directory (default out/demo)"
+def _integer(least):
+    def check(text):
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < least:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {least}, got {text!r}")
+        return value
+
+    return check
+
+
+def parse_args(argv=None):
+    """The options (an unknown option or a bad value is an error: exit status 2)."""
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
     )
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("out/demo"), help="output directory")
+    parser.add_argument("--seed", type=_integer(0), default=0, help="seed of the scenario and the noise")
     parser.add_argument("--strategy", choices=sorted(EVADERS), default="area_max", help="evader strategy")
     parser.add_argument("--policy", choices=POLICIES, default="area_min", help="pursuer policy")
-    parser.add_argument("--filter", choices=FILTERS, default="volume")
-    parser.add_argument("--steps", "--max-steps", dest="steps", type=int, default=300, help="step limit")
-    parser.add_argument("--substeps", type=int, default=1, help="control steps per measurement (default 1)")
-    args = parser.parse_args(argv)
+    parser.add_argument("--filter", choices=FILTERS, default="volume", help="set-membership filter")
+    parser.add_argument(
+        "--steps", "--max-steps", dest="steps", type=_integer(1), default=300, help="step limit"
+    )
+    parser.add_argument("--substeps", type=_integer(1), default=1, help="control steps per measurement")
+    return parser.parse_args(argv)
+
+
+def main(argv=None):
+    args = parse_args(argv)
 
     scenario = random_scenario(args.seed)
     config = PursuitConfig(

@@ -9,11 +9,12 @@ approximation methods on the same data.
 
 Run::
 
-    python examples/quickstart.py
+    python examples/quickstart.py [--seed S]
 """
 
 from __future__ import annotations
 
+import argparse
 import time
 
 import numpy as np
@@ -38,7 +39,23 @@ def make_problem(seed=0):
     return disturbance, noise, truth, ys
 
 
-def main():
+def _seed(text):
+    if not text.isdigit():
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
+    return int(text)
+
+
+def parse_args(argv=None):
+    """The options (an unknown option is an error: exit status 2)."""
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
+    parser.add_argument("--seed", type=_seed, default=0, help="seed of the simulated target and noise")
+    return parser.parse_args(argv)
+
+
+def main(argv=None):
+    args = parse_args(argv)
     # 1. sets: an ellipse {x | (x-c)^T Q^-1 (x-c) <= 1}, outer bounds of sums and intersections
     E = Ellipsoid([0.0, 0.0], [[4.0, 1.0], [1.0, 2.0]])
     B = Ellipsoid.ball([1.0, 0.0], 1.0)
@@ -47,7 +64,7 @@ def main():
     print(f"E: area {E.volume:.3f};  E + B <= area {S.volume:.3f};  E & B <= area {I.volume:.3f}")
 
     # 2. the filter, one step by hand
-    disturbance, noise, truth, ys = make_problem()
+    disturbance, noise, truth, ys = make_problem(args.seed)
     prior = Ellipsoid.ball([0.0, 0.0], 3.0)  # contains truth[0] = (1, -0.5)
     f = SetMembershipFilter(prior, method="volume")
     f.predict(disturbance)

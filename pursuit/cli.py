@@ -5,184 +5,219 @@ by default), the uncertainty-aware area-minimizing pursuers against the
 three evader strategies (area maximizing with perfect information, largest
 gap, random walk), and the same scenarios with the baselines (point-Voronoi
 move-to-centroid treating the estimate's centre as exact, pure pursuit).
-Writes ``DIR/summary.json``, ``fig8.png``, ``fig9.png``, ``fig10.png`` and
-``episode.gif`` and prints a table.
+Writes ``DIR/summary.json`` (strict JSON), ``fig8.png``, ``fig9.png``,
+``fig10.png`` and ``episode.gif`` and prints a table.
+
+Every user error (a bad option or value, an unusable ``--out``) ends with the
+``reproduce`` usage and one line naming the problem, exit status 2; Ctrl-C
+keeps the episodes that finished (their summary is written) and exits with
+130.  The run itself is :mod:`pursuit.cli_run`.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import logging
 import os
 import sys
-import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from . import __version__
 from ._vocabulary import FALLBACKS, FILTERS, NOISE_DRAWS, POLICIES, SENSING_MODES
-from .batch import run_batch
-from .results import BatchResult
-from .scenarios import ScenarioSpec, random_scenarios
-from .sensing import Sensing
-from .simulation import PursuitConfig
+from .evaders import EVADERS
 
+__all__ = ["PAPER_STRATEGIES", "main", "parser"]
+
+PROG = "python -m pursuit"
+#: The evader strategies of the paper's Section 5 (the default of ``--evaders``).
 PAPER_STRATEGIES = ("area_max", "largest_gap", "random_walk")
+EXAMPLES = f"""examples:
+  {PROG} reproduce --out out/paper
+      the published run: 100 scenarios, area_min and both baselines, all figures
+  {PROG} reproduce --out out/noisy --scenarios 20 --noise-factor 0.4 --axis-range 3 10 \\
+      --evaders area_max --policies area_min point_voronoi --no-figures
+      more uncertainty, one evader, the two Voronoi policies, the summary only
+  {PROG} reproduce --evaders          list the evader strategies (also --policies)
+"""
 
 
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text}")
+def _integer(text: str, least: int) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= {least}, got {text!r}") from None
+    if value < least:
+        raise argparse.ArgumentTypeError(f"must be an integer >= {least}, got {text}")
     return value
 
 
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="python -m pursuit", description="Uncertainty-aware multi-agent pursuit."
-    )
-    sub = p.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("reproduce", help="run the paper's experiments and write the summary and figures")
-    r.add_argument("--out", type=Path, required=True, help="output directory")
-    r.add_argument(
-        "--scenarios", type=_positive_int, default=100, help="number of random scenarios (default 100)"
-    )
-    r.add_argument("--seed", type=int, default=0, help="root seed (default 0)")
-    r.add_argument(
-        "--filter", choices=FILTERS, default="volume", help="set-membership filter (default: volume)"
-    )
-    r.add_argument("--sensing", choices=SENSING_MODES, default="shared", help="one shared or one per pursuer")
-    r.add_argument(
-        "--workers",
-        type=_positive_int,
-        default=os.cpu_count() or 1,
-        help="worker processes (default: all cores)",
-    )
-    r.add_argument("--dim", type=int, choices=(2, 3), default=2)
-    r.add_argument(
-        "--pursuers", type=_positive_int, default=None, help="number of pursuers (default 4 in 2-D, 6 in 3-D)"
-    )
-    r.add_argument(
-        "--max-steps", type=_positive_int, default=300, help="step limit of an episode (a timeout)"
-    )
-    r.add_argument(
-        "--fallback",
-        choices=FALLBACKS,
-        default="point_voronoi",
-        help="what area_min pursuers do when their cell is undefined or unbounded",
-    )
-    r.add_argument(
-        "--substeps",
-        type=_positive_int,
-        default=1,
-        help="control steps per measurement (default 1, the paper)",
-    )
-    r.add_argument("--noise-factor", type=float, default=0.1, help="noise radius per unit distance")
-    r.add_argument("--noise-draw", choices=NOISE_DRAWS, default="mixed")
-    r.add_argument("--axis-range", type=float, nargs=2, default=(1.0, 5.0), help="initial estimate semi-axes")
-    r.add_argument("--distance-range", type=float, nargs=2, default=(15.0, 30.0), help="initial distances")
-    r.add_argument("--no-baselines", action="store_true", help="run only the uncertainty-aware policy")
-    r.add_argument("--no-figures", action="store_true")
-    r.add_argument("--quiet", action="store_true", help="no progress bar")
-    return p
+def _positive_int(text: str) -> int:
+    return _integer(text, 1)
 
 
-def _table(summary: dict[str, Any]) -> str:
-    rows = [("area_min", s, v) for s, v in summary["strategies"].items()]
-    rows += [(p, s, v) for p, g in summary["baselines"].items() for s, v in g.items()]
-    head = (
-        f"{'policy':<14}{'evader':<13}{'capture':>8}{'median t':>10}{'timeouts':>9}{'violations':>11}"
-        f"{'max dA/A':>11}{'fallback':>9}"
-    )
-    lines = [head, "-" * len(head)]
-    for pol, strat, v in rows:
-        med = "-" if v["median_capture_time"] is None else f"{v['median_capture_time']:.0f}"
-        inc = v["max_area_increase_between_updates"]
-        inc = "-" if inc is None else f"{inc:.2e}"
-        lines.append(
-            f"{pol:<14}{strat:<13}{v['capture_rate']:>8.0%}{med:>10}{v['timeouts']:>9}"
-            f"{v['containment_violations']:>11}{inc:>11}{v['fallback_fraction']:>9.1%}"
-        )
-    return "\n".join(lines)
+def _seed(text: str) -> int:
+    return _integer(text, 0)
 
 
-def reproduce(args: argparse.Namespace, parser: argparse.ArgumentParser | None = None) -> int:
+def _finite(text: str) -> float:
     try:
-        spec, config = _settings(args)
-    except ValueError as exc:  # a bad combination of options: say so like argparse does
-        if parser is None:
-            raise
-        parser.error(str(exc))
-    out = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    return _run(args, spec, config, out, time.perf_counter())
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if value != value or value in (float("inf"), float("-inf")):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
+    return value
 
 
-def _settings(args: argparse.Namespace) -> tuple[ScenarioSpec, PursuitConfig]:
-    """The scenario distribution and episode settings of the command line (validated)."""
-    n_pursuers = args.pursuers or (4 if args.dim == 2 else 6)
-    spec = ScenarioSpec(
-        dim=args.dim,
-        n_pursuers=n_pursuers,
-        distance_range=tuple(args.distance_range),
-        axis_range=tuple(args.axis_range),
+def _name_in(names: Sequence[str], what: str) -> Any:
+    def check(text: str) -> str:
+        if text not in names:
+            raise argparse.ArgumentTypeError(f"unknown {what} {text!r}; choose from {', '.join(names)}")
+        return text
+
+    check.__name__ = what  # argparse names the type in some messages
+    return check
+
+
+def _shown(value: Any) -> str:
+    """A default as it is typed on the command line."""
+    if isinstance(value, (tuple, list)):
+        return " ".join(str(v) for v in value)
+    return str(value)
+
+
+def _add(group: Any, *flags: str, help: str, **kw: Any) -> None:
+    """``add_argument`` with the default appended to the help (``default_text`` when it is computed)."""
+    shown = kw.pop("default_text", None)
+    if shown is None and "default" in kw:
+        shown = _shown(kw["default"])
+    group.add_argument(*flags, help=f"{help} (default: {shown})" if shown else help, **kw)
+
+
+def _run_options(r: argparse.ArgumentParser) -> None:
+    """The options of the scenarios and episodes."""
+    _add(r, "--scenarios", type=_positive_int, default=100, metavar="N", help="number of random scenarios")
+    _add(r, "--seed", type=_seed, default=0, metavar="S", help="root seed, an integer >= 0")
+    _add(r, "--filter", choices=FILTERS, default="volume", help="set-membership filter")
+    _add(
+        r,
+        "--sensing",
+        choices=SENSING_MODES,
+        default="shared",
+        help="one shared measurement or one per pursuer",
     )
-    config = PursuitConfig(
-        max_steps=args.max_steps,
-        substeps=args.substeps,
-        fallback=args.fallback,
-        filter=args.filter,
-        sensing=Sensing(factor=args.noise_factor, mode=args.sensing, draw=args.noise_draw),
+    _add(r, "--workers", type=_positive_int, default=os.cpu_count() or 1, metavar="W",
+         help="worker processes (1: in this process)", default_text="the number of cores")  # fmt: skip
+    _add(r, "--dim", type=int, choices=(2, 3), default=2, help="dimension")
+    _add(r, "--pursuers", type=_positive_int, default=None, metavar="N", help="number of pursuers",
+         default_text="4 in 2-D, 6 in 3-D")  # fmt: skip
+    _add(
+        r,
+        "--max-steps",
+        type=_positive_int,
+        default=300,
+        metavar="T",
+        help="step limit of an episode (a timeout)",
     )
-    return spec, config
+    _add(r, "--fallback", choices=FALLBACKS, default="point_voronoi",
+         help="what area_min pursuers do when their cell is undefined or unbounded")  # fmt: skip
+    _add(r, "--substeps", type=_positive_int, default=1, metavar="K",
+         help="control steps per measurement (1: the paper)")  # fmt: skip
+    _add(r, "--noise-factor", type=_finite, default=0.1, metavar="F",
+         help="noise radius per unit pursuer-evader distance, in [0, 1)")  # fmt: skip
+    _add(r, "--noise-draw", choices=NOISE_DRAWS, default="mixed", help="where in its ball the noise is drawn")
+    _add(r, "--axis-range", type=_finite, nargs=2, default=(1.0, 5.0), metavar=("LO", "HI"),
+         help="range of the initial estimate's semi-axes")  # fmt: skip
+    _add(r, "--distance-range", type=_finite, nargs=2, default=(15.0, 30.0), metavar=("LO", "HI"),
+         help="range of the initial pursuer-evader distances")  # fmt: skip
 
 
-def _run(args: argparse.Namespace, spec: ScenarioSpec, config: PursuitConfig, out: Path, t0: float) -> int:
-    scenarios = random_scenarios(args.scenarios, args.seed, spec)
-    policies = ("area_min",) if args.no_baselines else POLICIES
-    batch = run_batch(
-        scenarios,
-        PAPER_STRATEGIES,
-        policies,
-        config,
-        rng=args.seed,
-        workers=args.workers,
-        progress=not args.quiet,
+def _choice_options(r: argparse.ArgumentParser) -> None:
+    """Which evaders and policies run, which outputs are written."""
+    _add(r, "--evaders", nargs="*", type=_name_in(sorted(EVADERS), "evader"), default=list(PAPER_STRATEGIES),
+         metavar="NAME", help="evader strategies to run; without names: list them and exit")  # fmt: skip
+    who = r.add_mutually_exclusive_group()
+    _add(who, "--policies", nargs="*", type=_name_in(POLICIES, "policy"), default=list(POLICIES),
+         metavar="NAME", help="pursuer policies to run; without names: list them and exit")  # fmt: skip
+    _add(who, "--no-baselines", action="store_true", help="run only area_min (same as --policies area_min)")
+    _add(r, "--no-figures", action="store_true", help="write summary.json only")
+    _add(r, "--quiet", action="store_true", help="no progress output")
+
+
+def _parsers() -> tuple[argparse.ArgumentParser, argparse.ArgumentParser]:
+    """The top-level parser and its ``reproduce`` subparser (whose usage user errors show)."""
+    fmt = argparse.RawDescriptionHelpFormatter
+    p = argparse.ArgumentParser(
+        prog=PROG, description="Uncertainty-aware multi-agent pursuit.", epilog=EXAMPLES, formatter_class=fmt
     )
-    batch.extra.update(scenario_spec=spec.__dict__ | {"max_tries": spec.max_tries}, scenarios=args.scenarios)
-    summary = batch.summary()
-    summary["config"]["wall_time_s"] = round(time.perf_counter() - t0, 2)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
-    if not args.no_figures:
-        _figures(batch, out, args.dim)
-    print(_table(summary))
-    print(f"\nwrote {out / 'summary.json'} in {summary['config']['wall_time_s']} s")
-    return 0
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    r = sub.add_parser(
+        "reproduce",
+        help="run the paper's experiments and write the summary and figures",
+        description="Run the paper's Section 5 experiments; write DIR/summary.json and the figures.",
+        epilog=EXAMPLES,
+        formatter_class=fmt,
+    )
+    r.add_argument("--out", type=Path, metavar="DIR", help="output directory (created; required for a run)")
+    _run_options(r)
+    _choice_options(r)
+    return p, r
 
 
-def _figures(batch: BatchResult, out: Path, dim: int) -> None:
-    from .plot import animate_episode, fig_distance, fig_max_eig, fig_snapshots
+def parser() -> argparse.ArgumentParser:
+    """The command-line parser (``reproduce`` is its only subcommand)."""
+    return _parsers()[0]
 
-    main = batch.select("area_min")
-    fig_distance(main, out / "fig8.png")
-    fig_max_eig(main, out / "fig9.png")
-    if dim == 2:
-        # the longest captured run of the worst-case evader shows the most
-        run = max(
-            (e for e in main if e.meta["strategy"] == "area_max"),
-            key=lambda e: (e.captured, e.steps),
-            default=main[0],
-        )
-        fig_snapshots(run, out / "fig10.png")
-        animate_episode(run, out / "episode.gif")
+
+def _listing(args: argparse.Namespace) -> str | None:
+    """The names asked for by a bare ``--evaders`` / ``--policies``, or None."""
+    if args.evaders == []:
+        lines = (f"{n:<14}{'(default)' if n in PAPER_STRATEGIES else ''}" for n in sorted(EVADERS))
+        return "\n".join(line.rstrip() for line in lines)
+    if args.policies == []:
+        return "\n".join(f"{n:<14}(default)" for n in POLICIES)
+    return None
+
+
+def _log_handler(quiet: bool) -> tuple[logging.Handler, int]:
+    """Progress lines (``pursuit.*`` INFO records) on stderr; :func:`main` removes it again."""
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(message)s"))
+    handler.setLevel(logging.WARNING if quiet else logging.INFO)
+    logger = logging.getLogger("pursuit")
+    level = logger.level
+    logger.addHandler(handler)
+    if not quiet:  # (with --quiet the level stays, so no INFO record reaches other handlers either)
+        logger.setLevel(logging.INFO)
+    return handler, level
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = _parser()
-    args = parser.parse_args(argv)
-    if args.command == "reproduce":
-        return reproduce(args, parser)
-    return 2  # pragma: no cover - argparse rejects unknown commands
+    """Run the command line; returns the exit status (argparse exits with 2 on a bad option)."""
+    from .cli_run import interrupted, reproduce
+
+    p, r = _parsers()
+    args, unknown = p.parse_known_args(argv)
+    if unknown:  # reported with the usage of the subcommand they were given to
+        r.error(f"unrecognized arguments: {' '.join(unknown)}")
+    listing = _listing(args)
+    if listing is not None:
+        print(listing)
+        return 0
+    if args.out is None:
+        r.error("the following argument is required: --out")
+    handler, level = _log_handler(args.quiet)
+    try:
+        return reproduce(args, r)
+    except KeyboardInterrupt:  # outside the batch (which keeps what finished) and the figures
+        return interrupted(r, "")
+    finally:
+        logger = logging.getLogger("pursuit")
+        logger.removeHandler(handler)
+        logger.setLevel(level)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -20,6 +20,7 @@ uncertainty-aware safe-reachable set (the evader would simply escape).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -104,19 +105,52 @@ class ScenarioSpec:
     max_tries: int = field(default=1000, repr=False)
 
     def __post_init__(self) -> None:
-        if self.dim not in (2, 3):
+        dim = _integer(self.dim, "dim", 2)
+        if dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3, got {self.dim}")
-        if self.n_pursuers < self.dim + 1:
+        if _integer(self.n_pursuers, "n_pursuers", 1) < dim + 1:
             raise ValueError(
-                f"at least {self.dim + 1} pursuers are needed to surround an evader in {self.dim}-D, "
+                f"at least {dim + 1} pursuers are needed to surround an evader in {dim}-D, "
                 f"got {self.n_pursuers}"
             )
-        lo, hi = self.distance_range
-        if not 0 < lo <= hi:
-            raise ValueError(f"distance_range must satisfy 0 < lo <= hi, got {self.distance_range}")
-        lo, hi = self.axis_range
-        if not 0 < lo <= hi:
-            raise ValueError(f"axis_range must satisfy 0 < lo <= hi, got {self.axis_range}")
+        # normalised (ints, float pairs) so that the spec compares, prints and exports the same however given
+        object.__setattr__(self, "dim", dim)
+        object.__setattr__(self, "n_pursuers", int(self.n_pursuers))
+        object.__setattr__(self, "distance_range", _positive_range(self.distance_range, "distance_range"))
+        object.__setattr__(self, "axis_range", _positive_range(self.axis_range, "axis_range"))
+        for name in ("jitter", "capture_radius", "margin"):
+            object.__setattr__(self, name, _non_negative(getattr(self, name), name))
+        object.__setattr__(self, "max_tries", _integer(self.max_tries, "max_tries", 1))
+
+
+def _integer(value: Any, name: str, least: int) -> int:
+    """``value`` as an ``int`` >= ``least`` (``TypeError`` for non-integers and bools)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{name} must be an integer, got {type(value).__name__} {value!r}")
+    if value < least:
+        raise ValueError(f"{name} must be an integer >= {least}, got {value}")
+    return int(value)
+
+
+def _positive_range(value: Any, name: str) -> tuple[float, float]:
+    """``(lo, hi)`` as floats with ``0 < lo <= hi < inf``, else a ``ValueError`` naming ``name``."""
+    try:
+        lo, hi = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be two numbers (lo, hi), got {value!r}") from None
+    if not (math.isfinite(hi) and 0 < lo <= hi):
+        raise ValueError(f"{name} must satisfy 0 < lo <= hi (finite), got {value}")
+    return lo, hi
+
+
+def _non_negative(value: Any, name: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__} {value!r}") from None
+    if not (math.isfinite(v) and v >= 0):
+        raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+    return v
 
 
 def _rotation(d: int, rng: np.random.Generator) -> np.ndarray:
@@ -201,6 +235,14 @@ def random_scenarios(n: int, rng: RngLike = 0, spec: ScenarioSpec | None = None)
     with ``root`` the ``int`` seed ``rng``, or one root seed drawn from ``rng``
     when it is a generator (:func:`pursuit._vocabulary.root_seed`), so a
     longer list starts with the same scenarios.
+
+    Raises
+    ------
+    TypeError
+        ``n`` not an integer, or ``rng`` neither an ``int`` nor a ``Generator``.
+    ValueError
+        ``n < 0`` or a negative seed (each named in the message).
     """
+    count = _integer(n, "n (the number of scenarios)", 0)
     root = root_seed(rng)
-    return [random_scenario(np.random.default_rng([root, k]), spec) for k in range(int(n))]
+    return [random_scenario(np.random.default_rng([root, k]), spec) for k in range(count)]

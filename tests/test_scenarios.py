@@ -216,3 +216,54 @@ def test_boundedness_oracle_detects_unbounded_cells():
     assert max_ray_length(c, Q, P_one_side, N_DIRECTIONS_2D) == np.inf
     P_around = np.array([[10.0, 0.0], [-10.0, 0.0], [0.0, 10.0], [0.0, -10.0]])
     assert np.isfinite(max_ray_length(c, Q, P_around, N_DIRECTIONS_2D))
+
+
+@pytest.mark.parametrize(
+    "n, rng, error, match",
+    [
+        (-1, 0, ValueError, r"n \(the number of scenarios\) must be an integer >= 0, got -1"),
+        (2, -1, ValueError, "rng: a seed must be >= 0, got -1"),
+        (2.5, 0, TypeError, r"n \(the number of scenarios\) must be an integer, got float 2.5"),
+        (True, 0, TypeError, "must be an integer, got bool"),
+        ("3", 0, TypeError, "must be an integer, got str"),
+    ],
+)
+def test_random_scenarios_bad_counts_and_seeds(n, rng, error, match):
+    with pytest.raises(error, match=match):
+        random_scenarios(n, rng)
+
+
+def test_random_scenarios_zero_is_empty_and_numpy_counts_work():
+    assert random_scenarios(0, 1) == []
+    a, b = random_scenarios(np.int64(2), 1), random_scenarios(2, 1)
+    assert len(a) == 2 and all(_same(x, y) for x, y in zip(a, b))
+
+
+@pytest.mark.parametrize(
+    "kw, error, match",
+    [
+        (dict(dim=2.0), TypeError, "dim must be an integer"),
+        (dict(n_pursuers=4.0), TypeError, "n_pursuers must be an integer"),
+        (dict(n_pursuers=-4), ValueError, "n_pursuers must be an integer >= 1"),
+        (dict(axis_range=(1.0, float("inf"))), ValueError, "axis_range must satisfy"),
+        (dict(distance_range=(float("nan"), 5.0)), ValueError, "distance_range must satisfy"),
+        (dict(axis_range=(1.0,)), ValueError, r"axis_range must be two numbers \(lo, hi\)"),
+        (dict(axis_range="ab"), ValueError, "axis_range must be two numbers"),
+        (dict(jitter=-0.1), ValueError, "jitter must be finite and >= 0"),
+        (dict(capture_radius=float("nan")), ValueError, "capture_radius must be finite and >= 0"),
+        (dict(margin=-1.0), ValueError, "margin must be finite and >= 0"),
+        (dict(margin="x"), TypeError, "margin must be a number"),
+        (dict(max_tries=0), ValueError, "max_tries must be an integer >= 1"),
+    ],
+)
+def test_spec_bad_input_is_named(kw, error, match):
+    with pytest.raises(error, match=match):
+        ScenarioSpec(**kw)
+
+
+def test_spec_normalises_what_it_is_given():
+    # lists and ints give the same spec (and the same scenarios) as the float tuples
+    a = ScenarioSpec(distance_range=[15, 30], axis_range=[1, 5], capture_radius=5, margin=1)
+    assert a == ScenarioSpec()
+    assert a.distance_range == (15.0, 30.0) and isinstance(a.axis_range, tuple)
+    assert all(_same(x, y) for x, y in zip(random_scenarios(2, 3, a), random_scenarios(2, 3)))
