@@ -1,44 +1,52 @@
-"""Time ``python -m pursuit reproduce`` with its defaults (target: <= 120 s on 2 cores).
+"""Time ``python -m pursuit reproduce`` (900 episodes with the baselines; target: <= 8 s on 2 cores).
 
 Run::
 
-    python benchmarks/bench_reproduce.py [--repeat 1] [extra reproduce options]
+    python benchmarks/bench_reproduce.py [--repeat 3] [--figures] [-- extra reproduce options]
 
-Prints the wall time of each run and the median, and the summary table.
+Times the episodes only (``--no-figures``) unless ``--figures`` is given, and
+prints the wall time of each run, the median against the target, and the
+summary table of the last run.  Each run writes to a temporary directory that
+is removed afterwards (nothing of it is printed).
 """
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
 
-TARGET_S = 120.0
+#: issue 11's target for the episodes of the default reproduce run
+TARGET_S = 8.0
 
 
-def main(argv):
-    repeat = 1
-    if argv[:1] == ["--repeat"]:
-        repeat, argv = int(argv[1]), argv[2:]
-    times = []
-    for _ in range(repeat):
+def main(argv: list[str]) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=1, help="number of timed runs (default 1)")
+    ap.add_argument("--figures", action="store_true", help="also draw the figures (not in the target)")
+    ap.add_argument("extra", nargs="*", help="further reproduce options (after --)")
+    args = ap.parse_args(argv)
+    if args.repeat < 1:
+        ap.error("--repeat must be >= 1")
+    times, stdout = [], ""
+    for _ in range(args.repeat):
         with tempfile.TemporaryDirectory() as out:
+            cmd = [sys.executable, "-m", "pursuit", "reproduce", "--out", out, "--quiet", *args.extra]
+            if not args.figures:
+                cmd.append("--no-figures")
             t0 = time.perf_counter()
-            run = subprocess.run(
-                [sys.executable, "-m", "pursuit", "reproduce", "--out", out, "--quiet", *argv],
-                capture_output=True,
-                text=True,
-                check=True,
-            )
+            run = subprocess.run(cmd, capture_output=True, text=True, check=True)
             times.append(time.perf_counter() - t0)
-    print(run.stdout)
+            stdout = "\n".join(line for line in run.stdout.splitlines() if out not in line)
+    print(stdout)
     med = statistics.median(times)
-    print(
-        f"reproduce wall time: runs {[round(t, 1) for t in times]} s, median {med:.1f} s "
-        f"(target <= {TARGET_S:.0f} s: {'PASS' if med <= TARGET_S else 'MISS'})"
-    )
+    what = "with figures" if args.figures else "episodes only"
+    passed = "PASS" if med <= TARGET_S else "MISS"
+    verdict = "" if args.figures else f" (target <= {TARGET_S:.0f} s: {passed})"
+    print(f"reproduce wall time, {what}: runs {[round(t, 1) for t in times]} s, median {med:.1f} s{verdict}")
 
 
 if __name__ == "__main__":
