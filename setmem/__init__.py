@@ -1,6 +1,7 @@
 """Guaranteed (set-membership) estimation with ellipsoids.
 
-The public API: the :class:`Ellipsoid` value object; the outer bounds
+The public API: the :class:`Ellipsoid` value object and its batched twin
+:class:`EllipsoidArray`; the outer bounds
 :func:`minkowski_sum`, :func:`intersection` and the filter steps
 :func:`predict`, :func:`update`, :func:`predict_update` (with
 :class:`Measurement`); the :class:`SetMembershipFilter` and its :class:`FilterHistory`; the method names
@@ -19,6 +20,7 @@ except _metadata.PackageNotFoundError:  # run from a source tree that was never 
 
 from ._tolerances import rank_tolerance
 from ._validation import METHODS, STEP_METHODS
+from .batched import EllipsoidArray
 from .ellipsoid import Ellipsoid
 from .errors import (
     EmptyIntersectionError,
@@ -37,6 +39,7 @@ __all__ = [
     "METHODS",
     "STEP_METHODS",
     "Ellipsoid",
+    "EllipsoidArray",
     "EmptyIntersectionError",
     "FilterHistory",
     "InconsistentMeasurementError",
