@@ -418,10 +418,14 @@ def _cut_vertex_gaps(cell):
 @pytest.mark.parametrize("kind", ["generic", "disc", "segment"])
 @pytest.mark.parametrize("order", [1, 2])
 def test_cut_vertices_lie_on_the_true_ownership_curves(kind, order):
-    """exact_crossings: kappa_a = kappa_b at the cut vertices, not only in the linear model."""
+    """exact_crossings: kappa_a = kappa_b at the cut vertices, not only in the linear model.
+
+    On the fixed mesh (``tol=None``): the adaptive refinement, driven by the
+    flux mismatch that the linear cut makes larger, would change the topology.
+    """
     mu, S, P = _config(15, 8, kind)
-    exact = _cut_vertex_gaps(_cell(mu, S, P, level=3, order=order))
-    linear = _cut_vertex_gaps(_cell(mu, S, P, level=3, order=order, exact_crossings=False))
+    exact = _cut_vertex_gaps(_cell(mu, S, P, level=3, order=order, tol=None))
+    linear = _cut_vertex_gaps(_cell(mu, S, P, level=3, order=order, exact_crossings=False, tol=None))
     assert len(exact) == len(linear) > 50  # same topology of the cut
     assert np.median(exact) < 1e-5 and np.median(exact) < 1e-2 * np.median(linear)
     assert np.percentile(exact, 90) < 1e-4
@@ -577,3 +581,39 @@ def test_cell_protocol_read_only_and_fresh_results():
     S3 = SafeReachableSet(Ellipsoid(mu, S), P, level=2)
     assert S3.volume == cell.measure and "volume=" in repr(cell)
     np.testing.assert_array_equal(S3.flux(), cell.flux())
+
+
+def test_flux_integrands_agree_pointwise_on_the_exact_surface():
+    """The identity behind the flux indicator, with the surface normal by finite differences.
+
+    At points of the exact surface ``q(u) = a + n / max kappa`` inside a piece,
+    ``nu`` is the unit normal of the finite-difference tangents of ``q(u)``;
+    then ``(p - q)(n^T nu)/((p - a)^T n) = -w / |n - w|`` (pursuit.cell3d.flux).
+    """
+    from pursuit.cell3d.flux import flux_indicator
+
+    mu, S, P = _config(5, 6, "generic")
+    cell = _cell(mu, S, P)
+    b = cell._bundle
+    rng = np.random.default_rng(0)
+    U = rng.standard_normal((400, 3))
+    U /= np.linalg.norm(U, axis=1, keepdims=True)
+    T1 = np.cross(U, rng.standard_normal(3))
+    T1 /= np.linalg.norm(T1, axis=1, keepdims=True)
+    T2 = np.cross(U, T1)
+    eps = 1e-6
+    ev, e1, e2 = b.evaluate(U), b.evaluate(U + eps * T1), b.evaluate(U + eps * T2)
+    inside = (ev.owner == e1.owner) & (ev.owner == e2.owner)
+    nu = np.cross(e1.q - ev.q, e2.q - ev.q)
+    nu /= np.linalg.norm(nu, axis=1, keepdims=True)
+    nu *= np.sign(np.sum(nu * ev.n, axis=1))[:, None]  # outward
+    p = b.pursuers[ev.owner]
+    explicit = (p - ev.q) * (np.sum(ev.n * nu, axis=1) / np.sum((p - ev.a) * ev.n, axis=1))[:, None]
+    w = (ev.q - p) / np.linalg.norm(ev.q - p, axis=1, keepdims=True)
+    implicit = -w / np.linalg.norm(ev.n - w, axis=1, keepdims=True)
+    assert np.count_nonzero(inside) > 350
+    np.testing.assert_allclose(explicit[inside], implicit[inside], atol=1e-4)
+    # on the mesh they differ by the discretisation only: tiny for Sigma = 0 (exact planar pieces)
+    point = _cell(mu, np.zeros((3, 3)), P)
+    eta, flux = flux_indicator(point._surface, point._bundle.pursuers)
+    assert eta.sum() <= 1e-10 * np.abs(flux).sum()

@@ -224,26 +224,50 @@ FAMILIES = {
     **{f"thin {e:g}": (thin_family, e) for e in (1e-1, 1e-2, 1e-3, 0.0)},
 }
 
-#: Judge values (``judge(E, P, rtol=1e-6)``, ~1e-6 volume, ~1e-4 flux accuracy;
-#: ``test_judge_values_are_reproduced`` recomputes them): volume, and the flux
-#: of the last pursuer (the near one in the ``near`` family).
+#: Judge values (``judge(E, P, rtol=1e-6)``, ~1e-6 volume accuracy;
+#: ``test_judge_values_are_reproduced`` recomputes three): volume, and the flux
+#: integral of the last pursuer (the near one in the ``near`` family).  That
+#: flux integral is only good to ~1e-2: the judge refines for the volume, and
+#: the flux integrand jumps at the ownership curves (its central differences
+#: below, and the cell's, agree with each other to ~3e-4 and differ from it by
+#: 1.6e-3..9.5e-3).  "margin 0.0003" hit the judge's leaf cap (estimate 1.3e-4,
+#: 140 s; the cell at tol=1e-6 agrees to 4e-8); "thin 0.001" took 61 s, the flat
+#: "thin 0" (rank-deficient Sigma) 91 s.
 JUDGE = {
     "margin 0.3": (64.5287292384755, None),
     "margin 0.03": (138.73788193070604, None),
     "margin 0.003": (717.3093741374107, None),
+    "margin 0.0003": (6241.950923283093, None),
     "thin 0.1": (307.25154869803214, None),
     "thin 0.01": (304.9159688867296, None),
+    "thin 0.001": (304.8712423031976, None),
+    "thin 0": (304.86898336244406, None),
     "near 0.1": (69.00533516237041, [-16.144027635284022, -7.6348138157316, 10.440725454842717]),
     "near 0.01": (71.14889815047547, [-21.04371161891469, -7.480902852151328, 8.570480295732361]),
     "near 0.001": (71.35387954650501, [-19.365218436024985, -6.69579402436058, 6.532719788824059]),
     "near 0.0001": (71.37318894607868, [-19.076868604454308, -6.577440252172206, 6.305063783471586]),
 }
+#: Central differences of the judge's volume, ``(V(p + h n) - V(p - h n)) / 2h``,
+#: moving the near pursuer ``p`` along the normal ``n = unit(p - proj_E(p))``
+#: (its flux is almost all along ``n``: the tangential parts are ~5e-4 of it):
+#: ``(h, judge rtol, dV/dh)``.  ``test_judge_difference_is_reproduced`` recomputes one.
+#: At ``delta = 1e-4`` the step must stay below ``delta`` and the judge's volume
+#: noise decides: h = 5e-5 (rtol 1e-6) gave -21.547, h = 9e-5 (rtol 1e-7, 21 min)
+#: -21.146, the cell -21.342 (its own differences at h = 2e-5..9e-5: -21.34..-21.36),
+#: so "near 0.0001" has no difference value and is checked against the flux integral only.
+JUDGE_FD = {
+    "near 0.01": (3e-3, 1e-6, -24.0582939383458),
+    "near 0.001": (5e-4, 1e-6, -21.573907259892167),
+}
 #: The issue's target: volume at hull margin 0.003 and the default accuracy.
 SMALL_MARGIN_RTOL = 1e-3
 #: Generic-looking families at the default accuracy (measured ~1e-5).
 VOLUME_RTOL = 1e-4
-#: The near pursuer's flux at the default accuracy (measured 2e-3..1.1e-2; was 0.66..1.0).
-NEAR_FLUX_RTOL = 3e-2
+#: The near pursuer's flux against the judge's differences at the default accuracy (issue 8;
+#: measured 2e-5 at 1e-2 and 2e-4 at 1e-3; the differences themselves are good to ~3e-4).
+NEAR_FLUX_RTOL = 1e-3
+#: The near pursuer's flux against the judge's own flux integral (its accuracy, see JUDGE).
+JUDGE_FLUX_RTOL = 2e-2
 #: Accuracy of the judge itself (volume) when recomputed.
 JUDGE_RTOL = 1e-5
 
@@ -272,9 +296,11 @@ def test_small_hull_margin_volume_meets_the_default_accuracy(name):
 def test_small_hull_margin_defect_is_visible_on_the_fixed_mesh():
     """The fixed level-3 mesh misses the spike of a nearly unbounded cell; the default does not."""
     E, P = _family("margin 0.0003")
+    ref = JUDGE["margin 0.0003"][0]
     fixed, default, fine = Cell3D(E, P, tol=None), Cell3D(E, P), Cell3D(E, P, tol=1e-6)
-    assert _rel(fixed.measure, fine.measure) > 5e-2  # 10 % before the refinement
-    assert _rel(default.measure, fine.measure) <= SMALL_MARGIN_RTOL
+    assert _rel(fixed.measure, ref) > 5e-2  # 10 % before the refinement
+    assert _rel(default.measure, ref) <= SMALL_MARGIN_RTOL  # measured 1.5e-5
+    assert _rel(fine.measure, ref) <= 1e-5  # measured 4e-8 (the judge's own estimate is 1.3e-4)
     assert fine.accuracy["error"] <= 1e-6
 
 
@@ -284,6 +310,22 @@ def test_thin_estimate_volume(name):
     assert _rel(Cell3D(E, P).measure, JUDGE[name][0]) <= VOLUME_RTOL
 
 
+def _normal(E, p):
+    """``unit(p - proj_E(p))``, shape (3,)."""
+    d = p - E.closest_point(p)
+    return d / np.linalg.norm(d)
+
+
+def _judge_difference(E, P, h, rtol):
+    """The judge's central difference of the volume along the last pursuer's normal."""
+    n, vols = _normal(E, P[-1]), []
+    for s in (1.0, -1.0):
+        Q = P.copy()
+        Q[-1] = Q[-1] + s * h * n
+        vols.append(judge(E, Q, rtol=rtol)[0])
+    return (vols[0] - vols[1]) / (2.0 * h)
+
+
 @pytest.mark.parametrize("name", ["near 0.01", "near 0.001", "near 0.0001"])
 def test_near_pursuer_is_found_and_its_flux_is_close(name):
     E, P = _family(name)
@@ -291,7 +333,10 @@ def test_near_pursuer_is_found_and_its_flux_is_close(name):
     cell = Cell3D(E, P)
     assert len(P) - 1 in cell.owners_present.tolist()
     assert _rel(cell.measure, vol) <= VOLUME_RTOL
-    assert np.linalg.norm(cell.flux()[-1] - flux) <= NEAR_FLUX_RTOL * np.linalg.norm(flux)
+    z = cell.flux()[-1]
+    assert np.linalg.norm(z - flux) <= JUDGE_FLUX_RTOL * np.linalg.norm(flux)
+    if name in JUDGE_FD:
+        assert _rel(z @ _normal(E, P[-1]), JUDGE_FD[name][2]) <= NEAR_FLUX_RTOL
 
 
 def test_quadrature_warning_when_the_refinement_cap_is_hit(monkeypatch):
@@ -321,6 +366,9 @@ def test_default_does_not_warn_and_fixed_mesh_is_unchanged():
         warnings.simplefilter("error", QuadratureWarning)
         cell = Cell3D(E, P)
         assert cell.tol == 1e-4 and cell.accuracy["converged"]
+    # a cell that needs no refinement: round 0 is the fixed mesh itself
+    assert cell.accuracy["rounds"] == 0 and cell.measure == Cell3D(E, P, tol=None).measure
+    np.testing.assert_array_equal(cell.flux(), Cell3D(E, P, tol=None).flux())
 
 
 def test_adaptive_mesh_is_closed_and_outward():
@@ -375,16 +423,26 @@ def test_judge_values_are_reproduced(name):
 
 
 @pytest.mark.slow
+def test_judge_difference_is_reproduced():
+    """Two judge runs (~150 s each on a loaded machine)."""
+    E, P = _family("near 0.001")
+    h, rtol, ref = JUDGE_FD["near 0.001"]
+    assert _rel(_judge_difference(E, P, h, rtol), ref) <= 1e-6
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(JUDGE))
 def test_every_judged_family_at_the_default_accuracy(name):
-    """Every family with a stored judge value (margin 0.0003, thin 1e-3 and flat have none yet)."""
+    """Every family with a stored judge value, volume and near pursuer's flux."""
     E, P = _family(name)
     vol, near_flux = JUDGE[name]
     cell = Cell3D(E, P)
-    assert _rel(cell.measure, vol) <= SMALL_MARGIN_RTOL
+    assert _rel(cell.measure, vol) <= (SMALL_MARGIN_RTOL if name.startswith("margin") else VOLUME_RTOL)
     if near_flux is not None:
         z = cell.flux()[-1]
-        assert np.linalg.norm(z - near_flux) <= NEAR_FLUX_RTOL * np.linalg.norm(near_flux)
+        assert np.linalg.norm(z - near_flux) <= JUDGE_FLUX_RTOL * np.linalg.norm(near_flux)
+    if name in JUDGE_FD:
+        assert _rel(z @ _normal(E, P[-1]), JUDGE_FD[name][2]) <= NEAR_FLUX_RTOL
 
 
 def test_judge_is_exact_enough_for_a_point_estimate():

@@ -21,6 +21,8 @@ Each module holds one idea and its mathematics:
     the pieces' triangles and the nodes of quadratic triangles;
 :mod:`~pursuit.cell3d.quadrature`
     the element quadrature and the volume by the divergence theorem;
+:mod:`~pursuit.cell3d.flux`
+    the flux integrands per element and their mismatch (the flux indicator);
 :mod:`~pursuit.cell3d.surface`
     the meshed boundary surface, composing the above;
 :mod:`~pursuit.cell3d.refine`

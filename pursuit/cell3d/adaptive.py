@@ -22,8 +22,24 @@ it owns that ray but no node of the parameter triangle containing it, the
 triangle is refined whatever the indicator says, so that a piece of any
 width is found.
 
+Flux.  The explicit and implicit flux integrands agree pointwise on the exact
+surface (:mod:`pursuit.cell3d.flux`); their mismatch per element is the flux
+indicator.  A pursuer whose summed mismatch exceeds ``FLUX_FACTOR * tol``
+(``FLUX_FACTOR_NEAR * tol`` when it is near ``E``) times its flux norm has
+the triangles holding most of it refined: the piece
+of a pursuer close to ``E`` is narrow in the parameter and its rays grow fast
+across it, which the volume indicator hardly sees (its volume is small) but
+its flux does.  Generic cells do not trigger it.
+
+Round 0 is the fixed mesh of ``level`` (``tol=None``) bit for bit; the
+bisection's triangle rotation and the node pool are only set up when a
+refinement is needed, so a cell that needs none costs the fixed mesh plus
+the indicators.  The explicit flux the indicator computes is kept for the
+cell (:attr:`AdaptiveResult.flux`).
+
 The rounds stop when the summed indicators are at most ``tol`` times the
-volume, or when the refinement cap is hit (then the caller warns).
+volume, no piece is narrow and no flux indicator is too large, or when the
+refinement cap is hit (then the caller warns if the volume has not converged).
 """
 
 from __future__ import annotations
@@ -38,6 +54,7 @@ import numpy as np
 
 from ..errors import QuadratureWarning
 from .bundle import BundlePoints, NormalBundle
+from .flux import flux_indicator
 from .refine import KEY_BASE, SphereMesh, bisect_marked, edge_keys, from_icosphere
 from .sphere import icosphere
 from .surface import SurfaceMesh, mesh_surface
@@ -49,8 +66,9 @@ _PACKAGE_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 #: Share of the estimated error held by the triangles marked in each round (Doerfler marking).
 MARK_FRACTION = 0.7
-#: Estimated error = this times the summed indicators (measured true/indicator ratios up to ~1.9).
-ERROR_SAFETY = 2.0
+#: Estimated error = this times the summed indicators (measured true/indicator ratios up to ~2.6,
+#: on thin estimates at the default tolerance).
+ERROR_SAFETY = 3.0
 #: Rounds of refinement at most.
 MAX_ROUNDS = 10
 #: A pursuer whose pieces lie in fewer parameter triangles than this has them refined.
@@ -59,14 +77,25 @@ NARROW_TRIANGLES = 96
 CANDIDATES = 6
 #: Parameter triangles at most (the cap of the refinement).
 MAX_TRIANGLES = 60_000
+#: A pursuer's piece is refined while its summed flux indicator exceeds ``FLUX_FACTOR * tol``
+#: times its flux norm (on generic pieces the indicator overestimates the flux error 3-20 times).
+FLUX_FACTOR = 10.0
+#: ... and ``FLUX_FACTOR_NEAR * tol`` for a pursuer within ``NEAR_DISTANCE * R`` of ``E``
+#: (``R = 2 sqrt(lambda_max)``), whose flux error the indicator can underestimate ~2 times.
+FLUX_FACTOR_NEAR = 3.0
+NEAR_DISTANCE = 0.02
+#: Flux norms below this share of the largest are measured against it (tiny pieces, tiny flux).
+FLUX_FLOOR = 0.1
 
 
 class AdaptiveResult(NamedTuple):
     """The final surface and how it was reached.
 
     ``error`` is the estimated relative volume error, ``rounds`` the number
-    of refinements done, ``triangles`` the size of the final parameter mesh
-    and ``converged`` whether ``error <= tol``.
+    of refinements done, ``triangles`` the size of the final parameter mesh,
+    ``converged`` whether ``error <= tol`` and ``flux`` (N, 3) the explicit
+    flux ``dV/dp_i`` on the final surface (eigenframe), computed by the flux
+    indicator anyway.
     """
 
     surface: SurfaceMesh
@@ -74,6 +103,7 @@ class AdaptiveResult(NamedTuple):
     rounds: int
     triangles: int
     converged: bool
+    flux: np.ndarray
 
 
 def _tet(X0: np.ndarray, X1: np.ndarray, X2: np.ndarray) -> np.ndarray:
@@ -146,7 +176,9 @@ def _mark_unseen(
 ) -> None:
     """Mark the triangles whose cone holds ``U[k]`` but that have no element of pursuer ``who[k]``."""
     C = mesh.verts[mesh.tris]  # (T, 3, 3), corners as rows
-    near = np.argsort(-(np.sum(C, axis=1) @ U.T), axis=0)[:CANDIDATES].T  # (k, c)
+    score = -(np.sum(C, axis=1) @ U.T)  # (T, k)
+    c = min(CANDIDATES, len(C))
+    near = np.argpartition(score, c - 1, axis=0)[:c].T  # (k, c), the nearest centroids in any order
     rhs = np.broadcast_to(U[:, None, :, None], (*near.shape, 3, 1))
     lam = np.linalg.solve(np.swapaxes(C[near], 2, 3), rhs)[..., 0]
     inside = np.min(lam, axis=2) >= -1e-12  # (k, c)
@@ -165,8 +197,7 @@ def _narrow_piece_marks(
     own = np.flatnonzero(owner == np.arange(len(owner)))
     if own.size:  # candidates: the triangles with the nearest centroids, then the cone test
         _mark_unseen(mesh, U[own], own, present, N, marked)
-    # a piece spread[mesh.tris]  # (T, 3, 3), corners as rows
-    # over few triangles is narrow for the mesh: refine all of them
+    # a piece spread over few triangles is narrow for the mesh: refine all of them
     tri_of, own_of = present // N, present % N
     count = np.bincount(own_of, minlength=N)
     small = (count > 0) & (count < NARROW_TRIANGLES)
@@ -174,28 +205,63 @@ def _narrow_piece_marks(
     return marked
 
 
+def _doerfler(eta: np.ndarray, marked: np.ndarray) -> None:
+    """Mark the fewest triangles holding ``MARK_FRACTION`` of the indicators ``eta`` (T,)."""
+    order = np.argsort(eta)[::-1]
+    k = int(np.searchsorted(np.cumsum(eta[order]), MARK_FRACTION * eta.sum())) + 1
+    marked[order[:k]] = True
+
+
+def _flux_marks(
+    surf: SurfaceMesh, pursuers: np.ndarray, tols: np.ndarray, T: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Triangles to refine for the flux (Doerfler marking on each piece whose indicator is too large).
+
+    ``tols`` (N,) are the pursuers' relative flux tolerances.  Returns the
+    marks (T,) and the explicit flux (N, 3) of every pursuer.
+    """
+    eta, flux = flux_indicator(surf, pursuers)
+    scale = np.linalg.norm(flux, axis=1)
+    scale = np.maximum(scale, FLUX_FLOOR * scale.max())
+    N = len(pursuers)
+    bad = np.bincount(surf.owner, eta, minlength=N) > tols * scale
+    marked = np.zeros(T, dtype=bool)
+    for i in np.flatnonzero(bad):
+        mine = surf.owner == i
+        _doerfler(np.bincount(surf.parent[mine], eta[mine], minlength=T), marked)
+    return marked, flux
+
+
 def adaptive_surface(bundle: NormalBundle, level: int, tol: float, exact_crossings: bool) -> AdaptiveResult:
-    """Refine from the icosphere of ``level`` until the estimated relative volume error is ``<= tol``."""
-    U0, tris = icosphere(level).verts, icosphere(level).tris
-    mesh = from_icosphere(U0, tris)
-    nxt = icosphere(level + 1).verts
-    keys0 = np.unique(edge_keys(mesh.tris))
-    pool = _Pool(bundle.evaluate(nxt), len(U0), keys0)  # level + 1 = vertices, then midpoints in key order
+    """Refine from the icosphere of ``level`` until the estimated relative volume error is ``<= tol``.
+
+    Round 0 is the fixed mesh of ``level`` itself (``tol=None``, bit for bit):
+    the rotation of the triangles for the bisection and the node pool are
+    only set up when a refinement is needed.
+    """
+    ico = icosphere(level)
+    base = bundle.evaluate(icosphere(level + 1).verts)  # the vertices, then the midpoints in edge order
+    mesh = SphereMesh(ico.verts, ico.tris)
+    surf = mesh_surface(bundle, ico.verts, ico.tris, ico.tri_edges, base, 2, exact_crossings)
     seeds = bundle.closest_parameters()
+    near = bundle.distances() < NEAR_DISTANCE * bundle.radius
+    flux_tols = tol * np.where(near, FLUX_FACTOR_NEAR, FLUX_FACTOR)
+    pool: _Pool | None = None
     rounds = 0
     while True:
-        surf = _surface(bundle, mesh, pool, exact_crossings)
         eta = np.bincount(surf.parent, element_indicator(surf), minlength=len(mesh.tris))
         err = float(ERROR_SAFETY * eta.sum() / abs(surf.volume))
-        narrow = _narrow_piece_marks(mesh, surf, seeds)
-        if (err <= tol and not narrow.any()) or rounds >= MAX_ROUNDS or len(mesh.tris) >= MAX_TRIANGLES:
+        marked, flux = _flux_marks(surf, bundle.pursuers, flux_tols, len(eta))
+        marked |= _narrow_piece_marks(mesh, surf, seeds)
+        if (err <= tol and not marked.any()) or rounds >= MAX_ROUNDS or len(mesh.tris) >= MAX_TRIANGLES:
             break
-        order = np.argsort(eta)[::-1]
-        k = int(np.searchsorted(np.cumsum(eta[order]), MARK_FRACTION * eta.sum())) + 1
-        marked = narrow.copy()
         if err > tol:
-            marked[order[:k]] = True
+            _doerfler(eta, marked)
+        if pool is None:  # first refinement: refinement edges first; the edges are sorted like their keys
+            mesh = from_icosphere(ico.verts, ico.tris)
+            pool = _Pool(base, len(ico.verts), ico.edges[:, 0] * KEY_BASE + ico.edges[:, 1])
         mesh, new_keys = bisect_marked(mesh, marked)
         pool.add_vertices(new_keys)
         rounds += 1
-    return AdaptiveResult(surf, err, rounds, len(mesh.tris), err <= tol)
+        surf = _surface(bundle, mesh, pool, exact_crossings)
+    return AdaptiveResult(surf, err, rounds, len(mesh.tris), err <= tol, flux)

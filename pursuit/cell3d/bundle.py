@@ -118,16 +118,25 @@ class NormalBundle:
         """
         if self.radius == 0.0:
             return np.empty((0, 3)), np.empty(0, dtype=int)
-        w, P = self.w, self.pursuers
-        t = secular_multiplier(w, P)
-        pos = w > 0
-        A = np.zeros_like(P)
-        A[:, pos] = w[pos] * P[:, pos] / (w[pos] + t[:, None])
+        P, A = self.pursuers, self._pursuer_closest()
         n = unit(P - A)
         an = np.sum(A * n, axis=1)
         s = -an + np.sqrt(np.maximum(an * an - np.sum(A * A, axis=1) + self.radius**2, 0.0))
         U = unit(A + s[:, None] * n)
         return U, self.evaluate(U).owner
+
+    def _pursuer_closest(self) -> np.ndarray:
+        """``proj_E(p_i)`` (N, 3): ``a = Sigma (Sigma + t I)^{-1} p`` with the secular multiplier ``t``."""
+        w, P = self.w, self.pursuers
+        t = secular_multiplier(w, P)
+        pos = w > 0
+        A = np.zeros_like(P)
+        A[:, pos] = w[pos] * P[:, pos] / (w[pos] + t[:, None])
+        return A
+
+    def distances(self) -> np.ndarray:
+        """``dist(p_i, E)`` of every pursuer, shape (N,)."""
+        return np.linalg.norm(self.pursuers - self._pursuer_closest(), axis=1)
 
     def _kappa(self, a: np.ndarray, n: np.ndarray) -> np.ndarray:
         """``kappa_i`` (m, N) of the pairs ``(a, n)``."""

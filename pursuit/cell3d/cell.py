@@ -27,6 +27,7 @@ from ..cells import BoundaryMesh, BoundaryPiece, FluxMethod, check_flux_method
 from ..errors import UnboundedCellError
 from .adaptive import AdaptiveResult, adaptive_surface, warn_outside_package
 from .bundle import NormalBundle
+from .flux import element_flux
 from .margin import containment_margin
 from .sphere import fibonacci_sphere, icosphere
 from .surface import SurfaceMesh, build_surface
@@ -98,8 +99,9 @@ class Cell3D:
         dominates).
     tol : float or None, optional
         Relative volume tolerance (default :data:`DEFAULT_TOL` with quadratic
-        triangles): refine from ``level`` where the estimated error is large
-        or a piece is narrow (:mod:`pursuit.cell3d.adaptive`), warning with a
+        triangles): refine from ``level`` where the estimated error is large,
+        a piece is narrow or its flux integrands disagree
+        (:mod:`pursuit.cell3d.adaptive`), warning with a
         :class:`~pursuit.errors.QuadratureWarning` if the cap is hit first
         (see :attr:`accuracy`).  ``None``: the fixed mesh of ``level``.
 
@@ -117,7 +119,7 @@ class Cell3D:
     cached by the estimate); results are rotated back.  The surface is
     meshed on first use.  The default is ~1e-5 in the volume and ~1e-4 in
     the flux on generic and flat ellipsoids (no refinement needed), <= 1e-4
-    in the volume down to hull margins of 3e-4 and ~1e-2 in the flux of a
+    in the volume down to hull margins of 3e-4 and ~1e-4 in the flux of a
     pursuer within 1e-2..1e-4 of ``E`` (``tests/test_cell3d_hard.py``).
     """
 
@@ -249,29 +251,8 @@ class Cell3D:
             )
 
     def _element_flux(self, sel: slice | np.ndarray, method: str) -> tuple[np.ndarray, np.ndarray]:
-        """Per-element flux integrands of the owning pursuer, eigenframe.
-
-        The integrands are evaluated at the quadrature points of each element
-        and summed against the weighted area vectors ``J = w nu dS``.
-
-        Returns
-        -------
-        F : ndarray, shape (m, 3)
-            Each element's contribution to ``dV/dp_owner``.
-        A : ndarray, shape (m, 3)
-            Its area vector ``int nu dS``.
-        """
-        m = self._surface
-        x, a, n, J = m.quad.x[sel], m.quad.a[sel], m.quad.n[sel], m.quad.J[sel]
-        p = self._bundle.pursuers[m.owner[sel]][:, None, :]
-        if method == "explicit":
-            den = np.sum((p - a) * n, axis=2)  # (p - a)^T n > 0
-            F = np.sum((p - x) * (np.sum(n * J, axis=2) / den)[:, :, None], axis=1)
-        else:
-            wv = unit(x - p)
-            dS = np.linalg.norm(J, axis=2)
-            F = -np.sum(wv * (dS / np.linalg.norm(n - wv, axis=2))[:, :, None], axis=1)
-        return F, np.sum(J, axis=1)
+        """Per-element flux integrals and area vectors, eigenframe (:func:`.flux.element_flux`)."""
+        return element_flux(self._surface, self._bundle.pursuers, sel, method)
 
     def _flux_all(self, method: str) -> np.ndarray:
         F, _ = self._element_flux(slice(None), method)
@@ -284,7 +265,11 @@ class Cell3D:
 
     @functools.cached_property
     def _flux_explicit(self) -> np.ndarray:
-        return self._flux_all("explicit")
+        if self._adaptive is None:
+            return self._flux_all("explicit")
+        flux = self._adaptive.flux @ self._V.T  # the refinement's flux indicator computed it
+        flux.flags.writeable = False
+        return flux
 
     @functools.cached_property
     def _flux_implicit(self) -> np.ndarray:
