@@ -17,6 +17,7 @@ import numpy as np
 
 __all__ = [
     "AFFINE_RTOL",
+    "DATA_ROUNDING",
     "EPS",
     "FLAT_KEEP",
     "FOLD_EPS",
@@ -65,6 +66,11 @@ KAPPA_ROUNDING = 16
 #: Kept for compatibility: affine equalities are now judged by error bounds
 #: (:mod:`setmem.affine`), not by this fixed relative residual.
 AFFINE_RTOL = 1e-9
+#: A measurement ``y = fl(C x + v)`` of a state ``x`` in ``R^n`` is within
+#: ``DATA_ROUNDING * (n + 1) * eps * (|C_i| |x| + |y_i|)`` of ``C x + v`` in row ``i``: twice
+#: ``gamma_{n+1}``, the rounding of an ``n``-term dot product and one sum.  Data inconsistent by less
+#: are not rejected (:func:`setmem.measurements.rounding_relaxed`).
+DATA_ROUNDING = 1.0
 #: Relative inflation of the kept axes when round-off-level directions are folded back in.
 FOLD_EPS = 1e-8
 #: A point base set is in the other set when its offset satisfies ``|o|^2 <= 1 + this``.

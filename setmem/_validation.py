@@ -91,13 +91,29 @@ def _finite(arr: FloatArray, name: str) -> None:
         raise ValueError(f"{name} contains NaN or infinite entries")
 
 
+def _vector_layout(arr: FloatArray) -> bool:
+    """Whether ``arr`` is one vector: ``()``, ``(n,)``, a column ``(n, 1)`` or a row ``(1, n)``."""
+    return arr.ndim <= 1 or (arr.ndim == 2 and 1 in arr.shape)
+
+
 def as_vector(x: ArrayLike, name: str, dim: int | None = None) -> FloatArray:
-    """A finite 1-D float vector (of length ``dim`` if given)."""
+    """A finite float vector of shape ``(n,)`` (``n = dim`` if given), from the layouts people pass.
+
+    Accepted for one vector of length ``n``: ``(n,)`` (a list or an array), a
+    column ``(n, 1)`` (filterpy's ``x`` and ``z``), a row ``(1, n)``, and for
+    ``n = 1`` a scalar (a Python or NumPy number).  Anything else, e.g. a
+    ``(2, 3)`` array, is a ``ValueError`` naming ``name`` and these layouts.
+    """
     arr = _real(x, name)
-    if arr.ndim != 1:
-        raise ValueError(f"{name} must be a 1-D vector, got an array of shape {arr.shape}")
+    if not _vector_layout(arr):
+        n = "n" if dim is None else dim
+        raise ValueError(
+            f"{name} must be a vector of shape ({n},), ({n}, 1) or (1, {n}) "
+            f"(a scalar if {n} = 1), got an array of shape {arr.shape}"
+        )
+    arr = arr.reshape(-1)
     if dim is not None and arr.shape[0] != dim:
-        raise ValueError(f"{name} must have length {dim}, got {arr.shape[0]}")
+        raise ValueError(f"{name} must have length {dim}, got {arr.shape[0]} (from shape {np.shape(x)})")
     _finite(arr, name)
     return arr
 
@@ -117,12 +133,27 @@ def as_matrix(M: ArrayLike, rows: int | None, cols: int | None, name: str) -> Fl
 
 
 def as_points(x: ArrayLike, dim: int, name: str = "x") -> tuple[FloatArray, bool]:
-    """Rows ``(m, dim)`` of finite points, and whether a single point ``(dim,)`` was given."""
+    """Rows ``(m, dim)`` of finite points, and whether one point (rather than a batch) was given.
+
+    One point: ``(dim,)``, a column ``(dim, 1)`` (filterpy's layout), or for
+    ``dim = 1`` a scalar.  A batch: ``(m, dim)``; a row ``(1, dim)`` is a batch
+    of one, so the caller answers with shape ``(1,)`` (``(1, dim)`` for points),
+    as for any other batch.  For ``dim = 1`` the array ``(m, 1)`` is a batch of
+    ``m`` numbers, not a column.  Other shapes are a ``ValueError`` naming
+    ``name`` and the accepted ones.
+    """
     X = _real(x, name)
+    if X.ndim == 0 and dim == 1:
+        X = X.reshape(1)
+    elif X.ndim == 2 and X.shape == (dim, 1) and dim != 1:
+        X = X[:, 0]
     single = X.ndim == 1
     X = np.atleast_2d(X)
     if X.ndim != 2 or X.shape[1] != dim:
-        raise ValueError(f"{name} must have shape ({dim},) or (m, {dim}), got {np.shape(x)}")
+        one = "(1,) or a scalar" if dim == 1 else f"({dim},) or ({dim}, 1)"
+        raise ValueError(
+            f"{name} must have shape {one} (one point) or (m, {dim}) (m points), got {np.shape(x)}"
+        )
     _finite(X, name)
     return X, single
 

@@ -173,8 +173,9 @@ class _Pencil:
         g[:p] = g_all[:p]
         sg = np.zeros(r)
         sg[:p] = S[:p] * g[:p]
-        # X(1) = diag(gam) is singular for a strip: stay just inside lambda < 1 then
-        lam_hi = 1.0 if gam.min() > 0 else 1.0 - STRIP_LAMBDA_GAP
+        # X(1) = diag(gam) is singular for a strip, or for a constraint so wide in a direction that
+        # gam_j - 1 rounds to -1 (gam_j < eps / 2): stay just inside lambda < 1 then (x_j = 0 at 1)
+        lam_hi = 1.0 if float(np.min(gam - 1.0)) > -1.0 else 1.0 - STRIP_LAMBDA_GAP
         h_perp2 = float(g_all[p:] @ g_all[p:])
         return cls(r, gam - 1.0, g**2, sg, h_perp2, L @ Vt.T, lam_hi)
 

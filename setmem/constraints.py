@@ -105,7 +105,9 @@ class Constraint:
         """``|H x + h| <= 1 + e`` as a unit constraint (``H``, ``h`` scaled by ``1 / (1 + e)``)."""
         if e <= 0.0:
             return self
-        return Constraint(self.H / (1.0 + e), self.h / (1.0 + e), self.anchor)
+        # a measurement stays one (R scaled): its pullback keeps the exact residual
+        measured = None if self.measured is None else (self.measured[0] / (1.0 + e), *self.measured[1:])
+        return Constraint(self.H / (1.0 + e), self.h / (1.0 + e), self.anchor, measured)
 
     def offset_at(self, x: FloatArray) -> FloatArray:
         """``H (x - anchor) + h`` for one point."""

@@ -44,8 +44,8 @@ class Ellipsoid:
 
     Parameters
     ----------
-    center : array_like, shape (d,)
-        Centre ``c``.
+    center : array_like, shape (d,), (d, 1) or (1, d)
+        Centre ``c`` (stored as ``(d,)``).
     shape : array_like, shape (d, d)
         Shape matrix ``Q``: symmetric positive semidefinite.  A singular
         ``Q`` gives a degenerate (flat) ellipsoid, e.g. ``Q = 0`` is the point
@@ -218,8 +218,8 @@ class Ellipsoid:
     def gauge(self, x: ArrayLike) -> Any:
         """Scaled distance ``sqrt((x-c)^T Q^+ (x-c))``; ``inf`` off the affine hull.
 
-        ``x`` is one point ``(d,)`` (returns a float) or rows ``(m, d)``
-        (returns ``(m,)``).  A point is in ``E`` exactly when its gauge is <= 1.
+        ``x`` is one point ``(d,)`` or ``(d, 1)`` (returns a float) or rows ``(m, d)``, a row
+        ``(1, d)`` a batch of one (returns ``(m,)``).  A point is in ``E`` exactly when its gauge is <= 1.
         """
         X, single = as_points(x, self.dim)
         w, V = self.eig
@@ -236,7 +236,7 @@ class Ellipsoid:
 
         Parameters
         ----------
-        x : array_like, shape (d,) or (m, d)
+        x : array_like, shape (d,), (d, 1) or (m, d)
         tol : float
             Relative tolerance on the quadratic form.
 
@@ -251,13 +251,13 @@ class Ellipsoid:
         return bool(g * g <= 1.0 + tol) if np.ndim(g) == 0 else (g * g <= 1.0 + tol)
 
     def support(self, direction: ArrayLike) -> Any:
-        """Support function ``h(u) = c^T u + sqrt(u^T Q u)``; rows of ``(m, d)`` vectorised."""
+        """Support function ``h(u) = c^T u + sqrt(u^T Q u)``; ``u`` as in :meth:`gauge`, rows vectorised."""
         U, single = as_points(direction, self.dim, name="direction")
         h = U @ self._center + np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", U, self._shape, U), 0.0))
         return float(h[0]) if single else h
 
     def distance(self, q: ArrayLike, *, method: str = "newton") -> Any:
-        """Euclidean distance from ``q`` (``(d,)`` or ``(m, d)``) to the set; 0 inside."""
+        """Euclidean distance from ``q`` (``(d,)``, ``(d, 1)`` or ``(m, d)``) to the set; 0 inside."""
         check_method(method, PROJECTION_METHODS)
         Q, single = as_points(q, self.dim, name="q")
         P = projection.closest_point(self, Q, method=method)
@@ -269,7 +269,7 @@ class Ellipsoid:
 
         Parameters
         ----------
-        q : array_like, shape (d,) or (m, d)
+        q : array_like, shape (d,), (d, 1) or (m, d)
         method : {"newton", "socp"}
             ``"newton"``: the secular equation solved by safeguarded Newton
             iterations, vectorised over rows.  ``"socp"``: a second-order cone
@@ -278,15 +278,15 @@ class Ellipsoid:
 
         Returns
         -------
-        ndarray, shape (d,) or (m, d)
+        ndarray, the shape of ``q``: (d,), (d, 1) or (m, d)
         """
         check_method(method, PROJECTION_METHODS)
-        x = np.asarray(q, dtype=float)
-        if method == "newton" and x.shape == self._center.shape and math.isfinite(x.sum()):
-            return projection.closest_point_single(self, x)  # fast path for one point
         Q, single = as_points(q, self.dim, name="q")
-        P = projection.closest_point(self, Q, method=method)
-        return P[0] if single else P
+        if single and method == "newton":  # one point: plain floats beat the vectorised path by 10x
+            P = projection.closest_point_single(self, Q[0])
+        else:
+            P = projection.closest_point(self, Q, method=method)[0 if single else slice(None)]
+        return P.reshape(self.dim, 1) if single and np.ndim(q) == 2 else P
 
     # ------------------------------------------------------------------
     # transformations

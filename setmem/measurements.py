@@ -12,17 +12,26 @@ filterpy form ``(y, noise, C)`` as separate arguments
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ._tolerances import DATA_ROUNDING, EPS, rank_tolerance
 from ._validation import FloatArray, as_matrix, as_vector, instance
 from .constraints import AffineEquality, Constraint
 from .ellipsoid import Ellipsoid
 
-__all__ = ["Measurement", "MeasurementLike", "Measurements", "measurement_constraints", "measurement_list"]
+__all__ = [
+    "Measurement",
+    "MeasurementLike",
+    "Measurements",
+    "measurement_constraints",
+    "measurement_list",
+    "rounding_relaxed",
+]
 
 
 class Measurement(NamedTuple):
@@ -143,3 +152,46 @@ def measurement_constraints(
     if not parts:
         raise ValueError("need at least one measurement")
     return parts
+
+
+def _data_rounding(M: FloatArray, b: FloatArray, reach: float) -> FloatArray:
+    """Per row, how far ``b = fl(M x + v)`` of a state ``|x| <= reach`` may be off ``M x + v``."""
+    n = M.shape[1]
+    return DATA_ROUNDING * (n + 1) * EPS * (np.linalg.norm(M, axis=1) * reach + np.abs(b))
+
+
+def rounding_relaxed(
+    parts: Sequence[Constraint | AffineEquality], reach: float
+) -> list[Constraint | AffineEquality] | None:
+    """The measurement constraints widened by the rounding of their data; ``None`` if there is none to widen.
+
+    The data ``y = fl(C x + v)`` of a state ``|x|_2 <= reach`` are off the
+    exact ``C x + v`` by ``delta`` (:data:`~setmem._tolerances.DATA_ROUNDING`),
+    so the state satisfies the strip ``|R (r0 - C x)| <= 1`` only up to
+    ``|R|_2 |delta|``, and the exact sensors ``M x = b`` (stacked) up to
+    ``delta_b``: it lies within ``dist = (|delta_b| + slack) / sigma_min(M)``
+    of their plane, where the strips are ``|H|_2 dist`` further off.  Each
+    strip is relaxed by the sum (:meth:`Constraint.relaxed`, exact residuals
+    kept); the equalities are kept, their consistency test allows the
+    rounding already (:func:`setmem.affine.restrict_to_affine`).  A superset
+    of the data's set: an outer bound of it is sound.
+    """
+    eqs = [p for p in parts if isinstance(p, AffineEquality)]
+    dist = 0.0
+    if eqs:
+        M = np.vstack([p.M for p in eqs])
+        db = np.concatenate([_data_rounding(p.M, p.b, reach) + p.slack for p in eqs])
+        s = np.linalg.svd(M, compute_uv=False)
+        s = s[s > rank_tolerance(float(s[0]), max(M.shape))]  # dependent sensors: the plane of the rest
+        dist = float(np.linalg.norm(db)) / float(s[-1]) if s.size else math.inf
+    out: list[Constraint | AffineEquality] = []
+    for part in parts:
+        if isinstance(part, Constraint) and part.measured is not None and part.H.shape[0]:
+            R, C, r0 = part.measured
+            e = float(np.linalg.norm(R, 2)) * float(np.linalg.norm(_data_rounding(C, r0, reach)))
+            e += float(np.linalg.norm(part.H, 2)) * dist
+            if not math.isfinite(e):
+                return None
+            part = part.relaxed(e)
+        out.append(part)
+    return out if any(a is not b for a, b in zip(out, parts)) else None

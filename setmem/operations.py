@@ -34,7 +34,8 @@ from .affine import hull_frame, restrict_to_affine
 from .closed_form import intersection_pair, minkowski_pair
 from .constraints import AffineEquality, Constraint, hull_error
 from .ellipsoid import Ellipsoid
-from .measurements import Measurements, measurement_constraints
+from .errors import EmptyIntersectionError
+from .measurements import Measurements, measurement_constraints, rounding_relaxed
 from .sdp import ProblemSource, thread_problems
 from .sdp_route import ball_constraint, sdp_outer_image
 
@@ -261,11 +262,46 @@ def update(
 
     ``measurements`` is a :class:`~setmem.Measurement` / ``(y, noise[, C])``
     tuple, or a list of them; each ``C_j`` may be rectangular (``m x n``);
-    ``C`` is the output matrix of the measurements given without one.
+    ``C`` is the output matrix of the measurements given without one.  ``y_j``
+    may be ``(m,)``, a column ``(m, 1)``, a row ``(1, m)`` or, for ``m = 1``, a scalar.
+
+    Raises
+    ------
+    EmptyIntersectionError
+        If the data are inconsistent with ``E`` beyond their own rounding
+        (data that miss by less, e.g. strips touching on an exact sensor's
+        plane, are bounded as relaxed by it: :func:`_beyond_rounding`).
     """
     check_method(method, METHODS)
     _check_ellipsoids([E], "E")
-    return _intersect(E, measurement_constraints(measurements, E.dim, C), method, _problems(problems))
+    source = _problems(problems)
+    parts = measurement_constraints(measurements, E.dim, C)
+    return _beyond_rounding(lambda ps: _intersect(E, ps, method, source), parts, _reach(E))
+
+
+def _reach(E: Ellipsoid) -> float:
+    """A bound on ``|x|_2`` over ``E``: ``|c| + sqrt(w_max)``."""
+    return float(np.linalg.norm(E.center)) + math.sqrt(max(float(E.eig[0][-1]), 0.0))
+
+
+def _beyond_rounding(step: Callable[[list[Part]], Ellipsoid], parts: list[Part], reach: float) -> Ellipsoid:
+    """``step(parts)``; if that proves the data empty, ``step`` of them relaxed by their rounding.
+
+    Data ``y = fl(C x + v)`` of a state ``|x| <= reach`` that miss each other by
+    less than their own rounding (a point-like exact set: strips touching on an
+    exact sensor's plane) are consistent: only data inconsistent beyond it are
+    rejected (:func:`setmem.measurements.rounding_relaxed`), with the first error.
+    """
+    try:
+        return step(parts)
+    except EmptyIntersectionError as exc:
+        relaxed = rounding_relaxed(parts, reach)
+        if relaxed is None:
+            raise
+        try:
+            return step(relaxed)
+        except EmptyIntersectionError:
+            raise exc from None
 
 
 def predict_update(
@@ -287,13 +323,28 @@ def predict_update(
     update: the answer is never larger than :func:`predict` then
     :func:`update`.  ``method="sdp"`` and ``"fused"`` both mean this one
     SDP; with ``"volume"``/``"trace"`` the two closed-form steps are chained.
-    ``C`` is the output matrix of measurements given without one.
+    ``C`` is the output matrix of measurements given without one.  Data
+    inconsistent only within their rounding are not rejected (as :func:`update`).
     """
     method = "sdp" if check_method(method, STEP_METHODS) == "fused" else method
     _check_ellipsoids([E], "E")
     Am, Bm = _dynamics(E, disturbance, A, B)
     quads = measurement_constraints(measurements, E.dim, C)
     source = _problems(problems)
+    reach = float(np.linalg.norm(Am, 2)) * _reach(E) + float(np.linalg.norm(Bm, 2)) * _reach(disturbance)
+    return _beyond_rounding(lambda ps: _step(E, disturbance, Am, Bm, ps, method, source), quads, reach)
+
+
+def _step(
+    E: Ellipsoid,
+    disturbance: Ellipsoid,
+    Am: FloatArray,
+    Bm: FloatArray,
+    quads: list[Part],
+    method: str,
+    source: ProblemSource,
+) -> Ellipsoid:
+    """:func:`predict_update` with validated arguments and the measurements' constraints."""
     if method != "sdp":
         return _intersect(predict(E, disturbance, Am, Bm, method=method), quads, method, source)
 

@@ -484,22 +484,27 @@ def exact_gauge2_nd(E, X):
 # exactly consistent exact-sensor families (issue 8.1): data whose exact set is known at 60 digits
 
 
-def _on_grid(v, step):
+def on_grid(v, step):
+    """``v`` rounded to multiples of ``step`` (a power of 2: products with 12-bit data stay exact)."""
     return np.round(np.asarray(v, dtype=float) / step) * step
 
 
-def _consistent_prior(d, rng, r):
-    """A thin prior far from the origin (28-bit grid) and a gridded truth ``c + L (r u)``."""
+def consistent_prior(d, rng, r, thin=(-6, -1)):
+    """A thin prior far from the origin (28-bit grid) and a gridded truth ``c + L (r u)``, ``|u| = 1``.
+
+    ``(E, L, c, x, size)``: semi-axes ``10^U(-0.5, 0)`` but the first, ``10^U(thin)``; the
+    centre at ``10^U(0, 5)`` from the origin; ``size`` the largest semi-axis.
+    """
     from setmem import Ellipsoid
 
     axes = 10 ** rng.uniform(-0.5, 0, d)
-    axes[0] = 10 ** rng.uniform(-6, -1)
+    axes[0] = 10 ** rng.uniform(*thin)
     far = 10 ** rng.uniform(0, 5)
     step = 2.0 ** (np.floor(np.log2(far)) - 27)
     L = dyadic_factor(d, axes, rng)
-    c = _on_grid(far * rng.standard_normal(d), step)
+    c = on_grid(far * rng.standard_normal(d), step)
     E = Ellipsoid(c, L @ L.T)
-    x = _on_grid(c + L @ (r * unit_sphere(1, d, rng)[0]), step)
+    x = on_grid(c + L @ (r * unit_sphere(1, d, rng)[0]), step)
     return E, L, c, x, float(np.sqrt(axes.max()))
 
 
@@ -517,13 +522,13 @@ def chain_case(d, rng):
     """
     from setmem import Ellipsoid, Measurement
 
-    E, _, _, x, size = _consistent_prior(d, rng, 1 - 10 ** rng.uniform(-6, -1))
+    E, _, _, x, size = consistent_prior(d, rng, 1 - 10 ** rng.uniform(-6, -1))
     if exact_gauge2_nd(E, x[None])[0] > 1.0:
         return None
     k = int(rng.integers(1, d + 1))
-    Cs = [_on_grid(rng.standard_normal(d), 2.0**-10)]
+    Cs = [on_grid(rng.standard_normal(d), 2.0**-10)]
     for _ in range(1, k):
-        Cs.append(_on_grid(Cs[-1] + 2.0 ** -rng.uniform(4, 10) * rng.standard_normal(d), 2.0**-10))
+        Cs.append(on_grid(Cs[-1] + 2.0 ** -rng.uniform(4, 10) * rng.standard_normal(d), 2.0**-10))
     batches = []
     for C in Cs:
         batch = [_exact(C, x)]
@@ -547,10 +552,10 @@ def segment_case(d, rng):
     from setmem import Ellipsoid, Measurement
 
     mp = _mp()
-    E, L, c, x, size = _consistent_prior(d, rng, 0.9)
+    E, L, c, x, size = consistent_prior(d, rng, 0.9)
     if exact_gauge2_nd(E, x[None])[0] > 1.0:
         return None
-    Cs = _on_grid(rng.standard_normal((d - 1, d)), 2.0**-10)
+    Cs = on_grid(rng.standard_normal((d - 1, d)), 2.0**-10)
     Lm, cm, Cm = (
         mp.matrix([[mp.mpf(float(v)) for v in row] for row in np.atleast_2d(A)]) for A in (L, c[:, None], Cs)
     )

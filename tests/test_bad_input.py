@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -36,7 +38,7 @@ GOOD_Q = np.array([[2.0, 0.5], [0.5, 1.0]])
         ([np.nan, 0.0], GOOD_Q, r"center contains NaN"),
         (GOOD_C, np.eye(3), r"\(2, 2\) matrix"),
         (GOOD_C, [1.0, 1.0], r"\(2, 2\) matrix"),
-        ([[0.0, 0.0]], GOOD_Q, r"center must be a 1-D vector"),
+        (np.zeros((2, 2)), GOOD_Q, r"center must be a vector of shape \(n,\), \(n, 1\) or \(1, n\)"),
         ([], np.zeros((0, 0)), r"dimension >= 1"),
     ],
 )
@@ -61,11 +63,11 @@ def test_constructor_helpers_reject():
 
 def test_query_shapes_rejected():
     E = Ellipsoid(GOOD_C, GOOD_Q)
-    with pytest.raises(ValueError, match=r"shape \(2,\) or \(m, 2\)"):
+    with pytest.raises(ValueError, match=r"x must have shape \(2,\) or \(2, 1\) \(one point\) or \(m, 2\)"):
         E.contains([1.0, 2.0, 3.0])
     with pytest.raises(ValueError, match=r"NaN or infinite"):
         E.contains([np.nan, 0.0])
-    with pytest.raises(ValueError, match=r"shape \(2,\) or \(m, 2\)"):
+    with pytest.raises(ValueError, match=r"q must have shape \(2,\) or \(2, 1\) \(one point\) or \(m, 2\)"):
         E.distance(np.zeros((4, 3)))
     with pytest.raises(ValueError, match=r"method must be 'newton' or 'socp'"):
         E.closest_point([3.0, 0.0], method="bisection")
@@ -234,3 +236,128 @@ def test_rng_must_be_a_seed_or_a_generator(bad):
 def test_negative_seed_is_rejected():
     with pytest.raises(ValueError, match=r"seed must be >= 0"):
         Ellipsoid.ball([0.0, 0.0], 1.0).sample(3, -1)
+
+
+# ----------------------------------------------------------------------------
+# inputs in the shapes numpy/filterpy users pass (issue 10, item 3): one point or vector as
+# (n,), a list, a column (n, 1), a row (1, n), and for n = 1 a scalar; each gives the (n,) call's answer
+Q_POINT = np.array([1.25, -0.375])  # exact in float32 too
+ONE_POINT = {
+    "list": [1.25, -0.375],
+    "column": np.array([[1.25], [-0.375]]),
+    "column list": [[1.25], [-0.375]],
+    "float32 column": np.array([[1.25], [-0.375]], dtype=np.float32),
+}
+ONE_VECTOR = {**ONE_POINT, "row": np.array([[1.25, -0.375]]), "row list": [[1.25, -0.375]]}
+
+
+@pytest.mark.parametrize("layout", sorted(ONE_POINT))
+def test_queries_take_a_point_as_a_column_or_list(layout):
+    E = Ellipsoid(GOOD_C, GOOD_Q)
+    q = ONE_POINT[layout]
+    for query in ("gauge", "contains", "support", "distance"):
+        want = getattr(E, query)(Q_POINT)
+        got = getattr(E, query)(q)
+        assert np.ndim(got) == 0 and got == want, query
+    P = E.closest_point(q)
+    assert P.shape == np.shape(q) and np.array_equal(np.ravel(P), E.closest_point(Q_POINT))
+    assert np.array_equal(
+        np.ravel(E.closest_point(q, method="socp")), E.closest_point(Q_POINT, method="socp")
+    )
+
+
+def test_a_row_is_a_batch_of_one():
+    E = Ellipsoid(GOOD_C, GOOD_Q)
+    row = Q_POINT[None]
+    for query in ("gauge", "contains", "support", "distance"):
+        got = getattr(E, query)(row)
+        assert np.shape(got) == (1,) and got[0] == getattr(E, query)(Q_POINT), query
+    batch = np.vstack([Q_POINT, 2 * Q_POINT])
+    assert np.array_equal(E.closest_point(row), E.closest_point(batch)[:1])
+    assert E.closest_point(row).shape == (1, 2)
+
+
+@pytest.mark.parametrize("scalar", [0.7, np.float64(0.7), np.float32(0.5), 2, np.int64(-1)])
+def test_one_dimensional_sets_take_a_scalar(scalar):
+    E = Ellipsoid([0.2], [[0.36]])
+    canonical = np.array([float(scalar)])
+    for query in ("gauge", "contains", "support", "distance"):
+        assert getattr(E, query)(scalar) == getattr(E, query)(canonical), query
+    assert np.array_equal(E.closest_point(scalar), E.closest_point(canonical))
+    # for d = 1 an (m, 1) array is m numbers (the batch layout), (1, 1) a batch of one
+    assert np.array_equal(E.gauge(np.array([[0.7], [-0.1]])), [E.gauge([0.7]), E.gauge([-0.1])])
+    assert E.gauge(np.array([[0.7]])).shape == (1,)
+    assert Ellipsoid(scalar, [[0.36]]) == Ellipsoid(canonical, [[0.36]])
+
+
+@pytest.mark.parametrize("layout", sorted(ONE_VECTOR))
+def test_constructors_take_a_centre_in_any_vector_layout(layout):
+    c = ONE_VECTOR[layout]
+    assert Ellipsoid(c, GOOD_Q) == Ellipsoid(Q_POINT, GOOD_Q)
+    assert Ellipsoid.ball(c, 0.5) == Ellipsoid.ball(Q_POINT, 0.5)
+    assert Ellipsoid.point(c) == Ellipsoid.point(Q_POINT)
+    assert Ellipsoid.from_gaussian(c, GOOD_Q, 0.9) == Ellipsoid.from_gaussian(Q_POINT, GOOD_Q, 0.9)
+    E = Ellipsoid(GOOD_C, GOOD_Q)
+    assert E.translate(c) == E.translate(Q_POINT) and E + c == E + Q_POINT
+
+
+@pytest.mark.parametrize("method", ["sdp", "volume", "trace"])
+@pytest.mark.parametrize("layout", sorted(ONE_VECTOR))
+def test_measurement_y_in_any_vector_layout(layout, method):
+    E = Ellipsoid(GOOD_C, GOOD_Q)
+    N = Ellipsoid.ball([0.0, 0.0], 0.8)
+    y = ONE_VECTOR[layout]
+    want = update(E, Measurement(Q_POINT, N), method=method)
+    assert update(E, Measurement(y, N), method=method) == want
+    assert update(E, [(y, N)], method=method) == want
+    W = Ellipsoid.ball([0.0, 0.0], 0.1)
+    assert predict_update(E, W, (y, N), method=method) == predict_update(E, W, (Q_POINT, N), method=method)
+    f = SetMembershipFilter(E, method=method)
+    f.update(y, N)
+    assert f.estimate == want
+
+
+@pytest.mark.parametrize("method", ["sdp", "volume", "trace"])
+@pytest.mark.parametrize("y", [0.4, np.float64(0.4), np.array(0.4), [0.4], [[0.4]], np.array([[0.4]])])
+def test_one_dimensional_measurement_takes_a_scalar(y, method):
+    E = Ellipsoid(GOOD_C, GOOD_Q)
+    N, H = Ellipsoid.ball([0.0], 0.3), np.array([[1.0, 0.5]])
+    want = update(E, Measurement(np.array([0.4]), N, H), method=method)
+    assert update(E, Measurement(y, N, H), method=method) == want
+    f = SetMembershipFilter(E, method=method)
+    f.update(y, N, H)
+    assert f.estimate == want
+    f = SetMembershipFilter(E, method=method)
+    f.predict_update(Ellipsoid.ball([0.0, 0.0], 0.1), y, noise=N, C=H)
+    assert f.estimate == predict_update(
+        E, Ellipsoid.ball([0.0, 0.0], 0.1), (np.array([0.4]), N, H), method=method
+    )
+
+
+def test_wrong_shapes_are_refused_naming_the_argument_and_the_layouts():
+    E = Ellipsoid(GOOD_C, GOOD_Q)
+    one = r"must have shape \(2,\) or \(2, 1\) \(one point\) or \(m, 2\) \(m points\), got "
+    for bad in (np.zeros((2, 3)), np.zeros((3, 1)), np.zeros((1, 3)), np.zeros((2, 1, 1)), 1.0):
+        with pytest.raises(ValueError, match="x " + one + re.escape(str(np.shape(bad)))):
+            E.contains(bad)
+        with pytest.raises(ValueError, match="q " + one):
+            E.closest_point(bad)
+        with pytest.raises(ValueError, match="direction " + one):
+            E.support(bad)
+    with pytest.raises(ValueError, match=r"x must have shape \(1,\) or a scalar \(one point\) or \(m, 1\)"):
+        Ellipsoid([0.0], [[1.0]]).contains([0.1, 0.2])
+    N = Ellipsoid.ball([0.0, 0.0], 0.5)
+    vec = r"must be a vector of shape \(n,\), \(n, 1\) or \(1, n\) \(a scalar if n = 1\), got an array of "
+    f = SetMembershipFilter(E, method="volume")
+    with pytest.raises(ValueError, match=r"measurement 0: y " + vec + r"shape \(2, 3\)"):
+        f.update(np.zeros((2, 3)), N)
+    with pytest.raises(ValueError, match=r"measurement 0: y " + vec + r"shape \(2, 2\)"):
+        update(E, Measurement(np.zeros((2, 2)), N))
+    with pytest.raises(ValueError, match=r"measurement 0: y has length 3 but the noise set is 2-D"):
+        f.update(np.zeros((3, 1)), N)
+    with pytest.raises(ValueError, match=r"measurement 0: y has length 1 but the noise set is 2-D"):
+        f.update(0.5, N)
+    with pytest.raises(ValueError, match=r"b must have length 2, got 3 \(from shape \(3, 1\)\)"):
+        E.translate(np.zeros((3, 1)))
+    with pytest.raises(ValueError, match=r"center must be a vector of shape \(n,\)"):
+        Ellipsoid.ball(np.zeros((2, 2)), 1.0)

@@ -17,10 +17,12 @@ import numpy as np
 import pytest
 from _helpers import (
     chain_case,
+    consistent_prior,
     dyadic,
     dyadic_factor,
     exact_gauge2_nd,
     mp_membership,
+    on_grid,
     segment_case,
     unit_sphere,
 )
@@ -31,6 +33,7 @@ from setmem import (
     InconsistentMeasurementError,
     Measurement,
     SetMembershipFilter,
+    SolverFallbackWarning,
     minkowski_sum,
     predict,
     predict_update,
@@ -130,10 +133,6 @@ def test_predict_from_a_point_or_with_a_point_disturbance_is_guarded(method):
     assert bad == 0
 
 
-def _grid(v, step):
-    return np.round(np.asarray(v) / step) * step
-
-
 @pytest.mark.parametrize("method", ["volume", "sdp"])
 def test_exactly_consistent_exact_sensors_are_not_rejected(method):
     """Issue 8.5: data with ``y = C x`` exactly (12-bit C, 28-bit x) and ``x`` exactly in the prior.
@@ -145,19 +144,12 @@ def test_exactly_consistent_exact_sensors_are_not_rejected(method):
     rejected = 0
     for i in range(9):
         d = (2, 3, 5)[i % 3]
-        axes = 10 ** rng.uniform(-0.5, 0, d)
-        axes[0] = 10 ** rng.uniform(-3, -1)
-        far = 10 ** rng.uniform(0, 5)
-        step = 2.0 ** (np.floor(np.log2(far)) - 27)
-        L = dyadic_factor(d, axes, rng)
-        c = _grid(far * rng.standard_normal(d), step)
-        E = Ellipsoid(c, L @ L.T)
-        x = _grid(c + L @ (0.9 * unit_sphere(1, d, rng)[0]), step)
+        E, _, _, x, _ = consistent_prior(d, rng, 0.9, thin=(-3, -1))
         assert exact_gauge2_nd(E, x[None])[0] <= 1.0
         f = SetMembershipFilter(E, method=method)
         try:
             for _ in range(2):
-                C = _grid(rng.standard_normal(d), 2.0**-10)
+                C = on_grid(rng.standard_normal(d), 2.0**-10)
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     f.update([float(C @ x)], Ellipsoid.point([0.0]), C[None])
@@ -260,6 +252,95 @@ def test_chained_exact_sensor_inconsistent_beyond_rounding_is_rejected():
         f.update([float(C1 @ x) + 1e-3 * size], Ellipsoid.point([0.0]), C1[None])
 
 
+#: campaign seed 0, episode 435 (fused, d = 2, family exact), step 8: the estimate, A, W and
+#: (y, noise variance, C) of two strips and an exact sensor, the truth on both strips' boundaries
+TANGENT = dict(
+    c=[18262.2392406745, 17053.41508365541],
+    Q=[[0.0003330959100005559, 7.256072857627015e-05], [7.256072857627015e-05, 9.165961723393914e-05]],
+    A=[[0.9799689611079442, 0.007799696469489011], [-0.007799696469489011, 0.9799689611079444]],
+    W=[[0.0006464080597765354, 0.00013165489381671716], [0.00013165489381671716, 0.00010428458312357133]],
+    meas=[
+        (-37643.23130593921, 9.986091699979996e-07, [-1.0225454312330635, -1.1592051765055322]),
+        (-11393.628271413818, 1.7124810883839189e-06, [-1.2783305653649912, 0.7033419828908052]),
+        (-22635.00331043935, 0.0, [-0.5580924997497839, -0.7588038084137955]),
+    ],
+)
+
+
+def _on_line_intervals(meas):
+    """At 60 digits: the exact sensor's line ``x(t) = (t, (y3 - a t) / b)``, each strip's interval of t."""
+    (y3, _, (a, b)) = [(mp.mpf(y), v, [mp.mpf(c) for c in C]) for y, v, C in meas][-1]
+    ivs = []
+    for y, v, C in meas[:-1]:
+        s, o = mp.mpf(C[0]) - mp.mpf(C[1]) * a / b, mp.mpf(C[1]) * y3 / b
+        ends = sorted((mp.mpf(y) + sg * mp.sqrt(mp.mpf(v)) - o) / s for sg in (-1, 1))
+        ivs.append((ends, abs(s)))
+    return (lambda t: [t, (y3 - a * t) / b]), ivs
+
+
+def _tangent_step(meas, method):
+    E = Ellipsoid(TANGENT["c"], TANGENT["Q"])
+    data = [Measurement([y], Ellipsoid([0.0], [[v]]), np.array([C])) for y, v, C in meas]
+    return predict_update(E, Ellipsoid([0.0, 0.0], TANGENT["W"]), data, A=TANGENT["A"], method=method)
+
+
+@pytest.mark.parametrize("method", ["fused", "volume", "sdp"])
+def test_strips_touching_on_an_exact_sensor_within_rounding_are_not_rejected(method):
+    """Issue 8 (campaign residual): two strips touching at the truth on an exact sensor's line.
+
+    At 60 digits the line's two strip intervals miss each other by 4.5e-11 (about one
+    ulp of ``y_1``, the rounding of ``y = fl(C x + v)``): the data are inconsistent only
+    within their rounding.  Before: rejected (``InconsistentMeasurementError`` in the
+    campaign; the volume certificate ``k = -3.2e-9``); after: the estimate holds both
+    touching end points (60-digit judge).  Moved apart by 1e-5 of a strip's width (7000
+    ulps, beyond the rounding bound) the data are rejected; moved together they are accepted.
+    """
+    line, (((lo1, hi1), s1), ((lo2, hi2), _)) = _on_line_intervals(TANGENT["meas"])
+    gap = max(lo1, lo2) - min(hi1, hi2)
+    assert 0 < gap * s1 < 2 * np.spacing(abs(TANGENT["meas"][0][0]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        R = _tangent_step(TANGENT["meas"], method)
+        assert _misses(R, [line(max(lo1, lo2)), line(min(hi1, hi2))]) == 0
+        y2, v2, C2 = TANGENT["meas"][1]
+        for sign in (-1, 1):
+            moved = [TANGENT["meas"][0], (y2 + sign * 1e-5 * np.sqrt(v2), v2, C2), TANGENT["meas"][2]]
+            _, (((lo1, hi1), _), ((lo2, hi2), _)) = _on_line_intervals(moved)
+            if max(lo1, lo2) > min(hi1, hi2):
+                with pytest.raises(EmptyIntersectionError):
+                    _tangent_step(moved, method)
+            else:
+                _tangent_step(moved, method)
+
+
+@pytest.mark.parametrize("method", ["volume", "trace", "sdp", "fused"])
+@pytest.mark.parametrize("half", [1e8, 1e9, 1e12, 1e15])
+def test_a_strip_far_wider_than_the_set_warns_nothing_and_keeps_the_set(half, method):
+    """Issue 8 (divide-by-zero warnings): a strip so wide that its factor's ``S^2 < eps/2`` in every axis.
+
+    Then ``gam - 1`` rounds to ``-1`` and the closed-form pencil's ``x(lambda = 1) = 0``:
+    before, ``RuntimeWarning: divide by zero`` for a 1-D set, or a segment (an exact
+    sensor through a disc); thin strips (half-width 1e-8..1e-16 of the set, through,
+    near the edge of and far from thin, flat and round sets, 1-3 rows, flat noise
+    sets) never warned.  After: no warning, and the exact set (the set itself) is kept.
+    """
+    strip = Measurement([0.5], Ellipsoid.ball([0.0], half), [[1.0]])
+    line = Measurement([0.0], Ellipsoid.point([0.0]), [[0.0, 1.0]])
+    wide2 = Measurement([0.5], Ellipsoid.ball([0.0], half), [[1.0, 1.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warnings.simplefilter("ignore", SolverFallbackWarning)
+        for E, meas, ends in [
+            (Ellipsoid([0.0], [[1.0]]), [strip], [[1.0], [-1.0]]),
+            (Ellipsoid.ball([0.0, 0.0], 1.0), [line, wide2], [[1.0, 0.0], [-1.0, 0.0]]),
+        ]:
+            if method == "fused":
+                R = predict_update(E, Ellipsoid.point(np.zeros(E.dim)), meas, method=method)
+            else:
+                R = update(E, meas, method=method)
+            assert _misses(R, ends) == 0
+
+
 # ----------------------------------------------------------------------------
 # issue 8.7: bad input
 @pytest.mark.parametrize("bad", [[1 + 1j, 0.0], ["1", "0"]])
@@ -329,3 +410,14 @@ def test_soundness_campaign_share(steps):
     total = sum(c["steps"] for c in res.values())
     assert total >= steps * 0.9
     assert sum(c["violations"] for c in res.values()) == 0
+    assert sum(c["rejected"] for c in res.values()) == 0  # the data are consistent
+
+
+def test_campaign_selection_replays_the_episodes_of_the_full_campaign():
+    """``--methods/--dims`` run the full campaign's episodes with those cells; ``--episode i`` replays one."""
+    camp = _campaign()
+    sel = camp.campaign(8, seed=3, episode_steps=4, methods=["volume"], dims=[2])
+    assert [camp.cell(i)[:2] for i in (1, 13)] == [("volume", 2)] * 2
+    one = [camp.campaign(0, seed=3, episode_steps=4, episodes=[i])[("volume", 2)] for i in (1, 13)]
+    assert sel[("volume", 2)] == one[0] + one[1] and sel[("volume", 2)]["steps"] == 8
+    assert all(not c for key, c in sel.items() if key != ("volume", 2))
