@@ -581,3 +581,63 @@ def test_cached_arrays_are_read_only_and_results_fresh():
     assert np.abs(cell.flux()).max() > 0
     assert not cell.pursuers.flags.writeable
     assert not S.mesh().vertices.flags.writeable
+
+
+# ---------------------------------------------------------------------------
+# the compensated arithmetic of thin ends and near pursuers (issue 8)
+
+
+def test_small_eigenvalue_is_exact_to_ulps():
+    # the closed form mid - rad is off by ~eps lambda_max: 1% of lambda_min at axis ratio 1e-7
+    from fractions import Fraction
+
+    from pursuit.cell2d.boundary import boundary_of
+    from pursuit.cell2d.dd import exact_det
+
+    rng = np.random.default_rng(11)
+    for ratio in (1.0, 1e-3, 1e-5, 1e-7):
+        for _ in range(50):
+            th = rng.uniform(0, np.pi)
+            V = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+            S = V @ np.diag([1.0, ratio**2]) @ V.T
+            S = 0.5 * S + 0.5 * S.T
+            sxx, sxy, syy = S[0, 0], S[0, 1], S[1, 1]
+            det = Fraction(sxx) * Fraction(syy) - Fraction(sxy) ** 2
+            assert float(abs(Fraction(exact_det(sxx, sxy, syy)) - det) / det) <= 4e-16
+            bnd = boundary_of(np.zeros(2), S)
+            lmin = float(det / Fraction(bnd.lam[0]))  # lambda_max itself is well conditioned
+            assert bnd.lam[1] == pytest.approx(lmin, rel=1e-15)
+
+
+@pytest.mark.parametrize("rank", [2, 1])
+def test_precise_ray_denominators_match_50_digits(rank):
+    # D = (p - a)^T n near a thin end, where the float difference cancels to ~1e-13
+    import mpmath as mp
+
+    from pursuit.cell2d.gaps import precise_gaps
+
+    rng = np.random.default_rng(12)
+    th = rng.uniform(0, np.pi)
+    V = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    S = V @ np.diag([0.8, 0.8 * 1e-6 if rank == 2 else 0.0]) @ V.T
+    E = Ellipsoid(rng.uniform(-1, 1, 2), 0.5 * S + 0.5 * S.T)
+    tip = E.center + math.sqrt(0.8) * V[:, 0]
+    P = np.vstack([tip + 1e-8 * V[:, 0], E.center + 3.0 * np.array([[1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])])
+    rays = Cell2D(E, P)._rays
+    bnd = rays.boundary
+    T = np.linspace(-0.3, 0.3, 41) if rank == 2 else np.linspace(0.5, 2.6, 41)
+    a, _, n, _ = bnd.frames(T)
+    dP = np.full(T.shape, rays.offsets[0])
+    got = precise_gaps(bnd, dP, rays.pursuers[0] - a, n)
+    with mp.workdps(50):
+        sxx, sxy, syy = (mp.mpf(float(x)) for x in (E.shape[0, 0], E.shape[0, 1], E.shape[1, 1]))
+        for k in range(T.size):
+            nx, ny = mp.mpf(float(n[k].real)), mp.mpf(float(n[k].imag))
+            if rank == 2:  # the support function of the float shape, dP^T n - sqrt(n^T Sigma n)
+                h = mp.sqrt(sxx * nx * nx + 2 * sxy * nx * ny + syy * ny * ny)
+                ref = mp.mpf(float(dP[k].real)) * nx + mp.mpf(float(dP[k].imag)) * ny - h
+            else:  # the float support point (the segment's end) on the cap
+                ref = (mp.mpf(P[0, 0]) - mp.mpf(float(a[k].real))) * nx + (
+                    mp.mpf(P[0, 1]) - mp.mpf(float(a[k].imag))
+                ) * ny
+            assert abs(got[k] - float(ref)) <= 1e-30 + 1e-14 * abs(float(ref))

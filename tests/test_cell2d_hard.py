@@ -10,18 +10,30 @@ the polygon is refined wherever the curve leaves its chord.  Fluxes are
 central finite differences of the judge's area with the judge's samples
 frozen, with steps ``FD_STEP_OF_DELTA * delta`` (well below the pursuer's
 distance ``delta`` to E).
+
+The judge computes in 80-bit extended precision (``LD``): near a thin end
+a near pursuer's ray denominators ``D = (p - a)^T n`` cancel to ~1e-13 of
+the coordinates, so float64 rays are noisy at 1e-4 there, and area
+differences over steps of 1e-11 need more than 16 digits.  It judges the
+estimate the code is given, the float shape: its eigen-decomposition is
+computed at 50 digits (:meth:`Judge.of`), since below axis ratio ~1e-7 the
+float shape fixes the minor axis only to ~1e-8, as much as ``delta``.
 """
 
 from __future__ import annotations
 
 import math
 
+import mpmath as mp
 import numpy as np
 import pytest
 
 from pursuit import SafeReachableSet
 from pursuit.cell2d import Cell2D
-from setmem import Ellipsoid
+from setmem import Ellipsoid, rank_tolerance
+
+#: The judge's arithmetic (80-bit extended on x86-64; see the module doc).
+LD = np.longdouble
 
 #: Initial samples of the judge per parametrisation (normal angle, eccentric anomaly).
 JUDGE_SAMPLES = 2**13
@@ -56,22 +68,55 @@ class Judge:
         self, mu: np.ndarray, alpha: float, beta: float, theta: float, samples: int = JUDGE_SAMPLES
     ) -> None:
         self.mu = np.asarray(mu, dtype=float)
-        c, s = math.cos(theta), math.sin(theta)
+        self.alpha, self.beta, self.theta = float(alpha), float(beta), float(theta)
+        self.shape = None  # the float shape the code gets, if the judge was built from it (:meth:`of`)
+        # 80-bit arithmetic: near a thin end the ray denominators D cancel to ~1e-13 (module doc)
+        c, s = np.cos(LD(theta)), np.sin(LD(theta))
         self.V = np.array([[c, -s], [s, c]])  # columns: major, minor axis
-        self.alpha, self.beta = float(alpha), float(beta)
+        self._mu, self._al, self._be = self.mu.astype(LD), LD(alpha), LD(beta)
         self.segment = self.beta == 0.0
-        phi = 2 * np.pi * np.arange(samples) / samples
+        phi = 2 * np.pi * np.arange(samples, dtype=LD) / samples
         if self.segment:
             u_phi = self._u_of_normal_angle(phi)
             u_flat = np.concatenate([1 + np.arange(samples) / samples, 3 + np.arange(samples) / samples])
-            self.u = np.unique(np.concatenate([u_phi, u_flat, np.arange(4.0)]))
+            self.u = np.unique(np.concatenate([u_phi, u_flat.astype(LD), np.arange(4, dtype=LD)]))
         else:
-            t_phi = np.mod(np.arctan2(self.beta * np.sin(phi), self.alpha * np.cos(phi)), 2 * np.pi)
+            t_phi = np.mod(np.arctan2(self._be * np.sin(phi), self._al * np.cos(phi)), 2 * np.pi)
             self.u = np.unique(np.concatenate([phi, t_phi]))  # phi doubles as a uniform anomaly grid
 
+    @classmethod
+    def of(cls, mu: np.ndarray, shape: np.ndarray, samples: int = JUDGE_SAMPLES) -> Judge:
+        """The judge of ``E(mu, shape)`` exactly as given in floating point.
+
+        The float matrix's eigen-decomposition is computed at 50 digits (closed
+        form), and an eigenvalue ``<= setmem.rank_tolerance`` is zero (setmem's
+        documented round-off zero, so that a segment is judged as a segment):
+        below axis ratio ~1e-7 the float shape fixes the minor semi-axis only to
+        ~1e-8, as much as the near pursuer's distance.
+        """
+        E = Ellipsoid(mu, shape)
+        sxx, sxy, syy = (mp.mpf(float(x)) for x in (E.shape[0, 0], E.shape[0, 1], E.shape[1, 1]))
+        with mp.workdps(50):
+            mid, rad = (sxx + syy) / 2, mp.sqrt(((sxx - syy) / 2) ** 2 + sxy**2)
+            wmax, wmin = mid + rad, mid - rad
+            theta = mp.atan2(2 * sxy, sxx - syy) / 2
+            beta = 0.0 if wmin <= rank_tolerance(float(wmax), 2) else mp.sqrt(wmin)
+            J = cls(E.center, float(mp.sqrt(wmax)), float(beta), float(theta), samples)
+            # the axes to 80 bits (the float values above only label the judge)
+            J._al, J._be = LD(str(mp.sqrt(wmax))), LD(str(beta))
+            c, s = LD(str(mp.cos(theta))), LD(str(mp.sin(theta)))
+        J.V = np.array([[c, -s], [s, c]])
+        J.shape = E.shape
+        return J
+
     def ellipsoid(self) -> Ellipsoid:
-        """The estimate as the code gets it: ``Sigma = V diag(alpha^2, beta^2) V^T`` in floating point."""
-        return Ellipsoid(self.mu, self.V @ np.diag([self.alpha**2, self.beta**2]) @ self.V.T)
+        """The estimate as the code gets it: the shape of :meth:`of`, else ``V diag(alpha^2, beta^2) V^T``.
+
+        (Without :meth:`of` the float shape's minor axis may differ from ``beta``.)
+        """
+        if self.shape is not None:
+            return Ellipsoid(self.mu, self.shape)
+        return Ellipsoid(self.mu, float_shape(self.alpha, self.beta, self.theta))
 
     @property
     def period(self) -> float:
@@ -86,7 +131,8 @@ class Judge:
 
     def frames(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Points ``a`` (m, 2) of E and outward unit normals ``n`` (m, 2) at the judge's parameters."""
-        al, be = self.alpha, self.beta
+        al, be = self._al, self._be
+        u = np.asarray(u, dtype=LD)
         if not self.segment:
             ae = np.column_stack([al * np.cos(u), be * np.sin(u)])
             ne = np.column_stack([be * np.cos(u), al * np.sin(u)])
@@ -101,8 +147,8 @@ class Judge:
             ne[seg == 1] = [0.0, 1.0]
             ne[seg == 3] = [0.0, -1.0]
             ae = np.column_stack([ax, np.zeros_like(ax)])
-        ne /= np.linalg.norm(ne, axis=1, keepdims=True)
-        return self.mu + ae @ self.V.T, ne @ self.V.T
+        ne /= np.sqrt((ne * ne).sum(axis=1, keepdims=True))
+        return self._mu + ae @ self.V.T, ne @ self.V.T
 
     def points(self, u: np.ndarray, P: np.ndarray) -> np.ndarray:
         """Cell boundary points ``a + min_i r_i n`` (m, 2); NaN where no pursuer bounds the ray."""
@@ -113,7 +159,7 @@ class Judge:
 
     def cluster(self, u0: float, width: float = 1.0, count: int = 400) -> None:
         """Add samples at geometric distances ``width * 10^-(0..13)`` on both sides of ``u0``."""
-        x = width * np.logspace(-13, 0, count)
+        x = width * np.logspace(-13, 0, count).astype(LD)
         self.u = np.unique(np.mod(np.concatenate([self.u, u0 + x, u0 - x, [u0]]), self.period))
 
     def refine(self, *configs: np.ndarray, rtol: float = JUDGE_RTOL) -> np.ndarray:
@@ -178,21 +224,33 @@ class Judge:
         A = []
         for Q in self.fd_configs(P, i, h):
             r = np.minimum(r_other, _ray_lengths(a, n, Q[i : i + 1])[:, 0])
-            A.append(abs(shoelace(a + r[:, None] * n)))
-        return np.array([A[0] - A[1], A[2] - A[3]]) / (2 * h)
+            A.append(abs(shoelace_ld(a + r[:, None] * n)))
+        return np.array([A[0] - A[1], A[2] - A[3]], dtype=float) / (2 * h)
 
 
 def _ray_lengths(a: np.ndarray, n: np.ndarray, P: np.ndarray) -> np.ndarray:
     """``r_i = |p_i - a|^2 / (2 (p_i - a)^T n)`` (m, N); ``inf`` where the denominator is not positive."""
-    d = P[None, :, :] - a[:, None, :]
+    d = np.asarray(P, dtype=LD)[None, :, :] - a[:, None, :]
     D = np.einsum("mik,mk->mi", d, n)
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(D > 0, (d * d).sum(-1) / (2 * D), np.inf)
+        return np.where(D > 0, (d * d).sum(-1) / (2 * D), LD("inf"))
+
+
+def float_shape(alpha: float, beta: float, theta: float) -> np.ndarray:
+    """``V diag(alpha^2, beta^2) V^T`` in floating point (the estimate's shape as a user would build it)."""
+    c, s = math.cos(theta), math.sin(theta)
+    V = np.array([[c, -s], [s, c]])
+    return V @ np.diag([alpha**2, beta**2]) @ V.T
 
 
 def shoelace(V: np.ndarray) -> float:
+    return float(shoelace_ld(V))
+
+
+def shoelace_ld(V: np.ndarray) -> np.longdouble:
+    """Signed polygon area in the judge's arithmetic (differences of it are the flux judge)."""
     x, y = V[:, 0], V[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+    return 0.5 * (np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
 
 
 def judge_owners(J: Judge, P: np.ndarray) -> np.ndarray:
@@ -216,7 +274,8 @@ def hard_config(
     """
     while True:
         alpha = rng.uniform(0.5, 1.5)
-        J = Judge(rng.uniform(-1, 1, 2), alpha, ratio * alpha, rng.uniform(0, np.pi))
+        mu = rng.uniform(-1, 1, 2)
+        J = Judge.of(mu, float_shape(alpha, ratio * alpha, rng.uniform(0, np.pi)))
         ang = (
             rng.uniform(0, 2 * np.pi) + 2 * np.pi * np.arange(n - 1) / (n - 1) + rng.uniform(-0.3, 0.3, n - 1)
         )
@@ -234,7 +293,7 @@ def hard_config(
         else:
             u0 = rng.uniform(0, 2 * np.pi)
         a, nrm = J.frames(np.array([u0]))
-        P = np.vstack([a + delta * nrm, ring])
+        P = np.vstack([(a + delta * nrm).astype(float), ring])
         J.cluster(u0)
         if math.isfinite(J.area(P)):
             return J, P
@@ -286,6 +345,22 @@ def test_near_pursuer_flux_matches_finite_differences():
     assert flux_err <= FLUX_RTOL
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "delta, ratio, where",
+    [(1e-6, 1.0, "any"), (1e-6, 1e-3, "end"), (1e-8, 1.0, "any"), (1e-8, 1e-3, "any"), (1e-8, 1e-8, "flat")],
+)
+def test_near_pursuer_flux_at_tiny_distances(delta, ratio, where):
+    # issue 8's done criterion for the flux: the judge's area differences are in 80-bit arithmetic,
+    # so steps of 1e-3 delta (down to 1e-11) still resolve the flux to ~1e-6
+    rng = np.random.default_rng([int(-math.log10(delta)), int(-math.log10(ratio)), len(where)])
+    J, P = hard_config(rng, ratio, delta, 5, where)
+    J.delta = delta
+    area_err, flux_err, _ = judge_errors(J, P, flux=True)
+    assert area_err <= AREA_RTOL
+    assert flux_err <= FLUX_RTOL
+
+
 @pytest.mark.parametrize("ratio", [1e-3, 1e-7])
 def test_flat_side_pursuer_of_thin_estimate_is_kept(ratio):
     # issue 8, item 9: a pursuer 0.2 off the flat side of a thin estimate was dropped
@@ -324,15 +399,11 @@ def test_closest_parameters_are_the_kappa_maxima():
 # the sweep (pytest -m slow)
 
 
-#: Families still above AREA_RTOL (or with a missed owner) against the judge: open in issue 8
-#: (near pursuers at delta <= 1e-6 on very thin estimates and near their ends).  Strict, so a
-#: fix shows up as an unexpected pass.
-OPEN_FAMILIES = {
-    (1e-6, 1e-3, "end"), (1e-6, 1e-5, "end"), (1e-6, 1e-7, "end"), (1e-6, 1e-8, "any"),
-    (1e-6, 1e-8, "flat"), (1e-8, 1e-3, "end"), (1e-8, 1e-5, "end"), (1e-8, 1e-7, "end"),
-    (1e-8, 1e-8, "any"), (1e-8, 1e-8, "flat"), (1e-8, 1e-8, "end"), (1e-8, 1e-9, "any"),
-    (1e-8, 1e-9, "flat"), (1e-8, 1e-9, "end"),
-}  # fmt: skip
+#: Families still above AREA_RTOL (or with a missed owner) against the judge: open in issue 8.
+#: Strict, so a fix shows up as an unexpected pass.  (The 13 others of the last session were the
+#: judge's float arithmetic, the closed-form minor axis, cancelling ray denominators near thin ends
+#: and breakpoints stopped at the scan's scale; see pursuit.cell2d.gaps and converged_step.)
+OPEN_FAMILIES = {(1e-8, 1e-7, "end")}
 SWEEP = [
     pytest.param(
         delta, ratio, where,

@@ -12,6 +12,10 @@ the work is split by idea, each module documenting its own mathematics:
   segment), with the frames ``a, a', n, n'``;
 * :mod:`~pursuit.cell2d.rays`: the ray lengths ``r_i`` and their inverses
   ``kappa_i`` of the pursuers along the normal rays ``q = a + r n``;
+* :mod:`~pursuit.cell2d.gaps` and :mod:`~pursuit.cell2d.dd`: the ray
+  denominators ``D_i`` without cancellation near thin ends (double-double
+  arithmetic, used only where the plain ones lost digits) and the shape's
+  determinant to an ulp (the minor axis of a very thin estimate);
 * :mod:`~pursuit.cell2d.ownership`: the exact boundedness certificate, the
   ownership scan and the breakpoints between owners (Hermite guess and
   safeguarded Newton, sliver detection);

@@ -42,6 +42,8 @@ import numpy as np
 
 from setmem import rank_tolerance
 
+from .dd import exact_det
+
 __all__ = ["Boundary", "EllipseBoundary", "Frames", "SegmentBoundary", "boundary_of"]
 
 #: Signs of the two roots ``2 phi = gamma +- beta`` of a validity endpoint equation.
@@ -350,22 +352,25 @@ class SegmentBoundary:
 def boundary_of(center: np.ndarray, shape: np.ndarray) -> EllipseBoundary | SegmentBoundary:
     """The boundary parametrisation of ``E(center, shape)``.
 
-    The symmetric 2x2 shape is diagonalised in closed form; an eigenvalue
-    ``<= rank_tolerance(lambda_max, 2)`` is a round-off zero.
+    The symmetric 2x2 shape is diagonalised in closed form (the small
+    eigenvalue from the compensated determinant, :func:`exact_det`); an
+    eigenvalue ``<= rank_tolerance(lambda_max, 2)`` is a round-off zero.
     """
     (sxx, sxy), (_, syy) = shape.tolist()
     mid = 0.5 * (sxx + syy)
     rad = math.hypot(0.5 * (sxx - syy), sxy)
     wmax = max(mid + rad, 0.0)
-    wmin = mid - rad
-    wmin = 0.0 if wmin <= rank_tolerance(wmax, 2) else wmin  # setmem's round-off zero
+    det = exact_det(sxx, sxy, syy) if wmax > 0.0 else 0.0
+    wmin = det / wmax if wmax > 0.0 else 0.0
+    if wmin <= rank_tolerance(wmax, 2):  # setmem's round-off zero
+        wmin = det = 0.0
     theta0 = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
     rot0 = complex(math.cos(theta0), math.sin(theta0))
     mu = complex(center[0], center[1])
     if wmin > 0.0 or wmax == 0.0:
         # full rank (smooth ellipse) or a point: one smooth arc
         k = (wmax / wmin) ** 0.25 if wmin > 0.0 else 1.0
-        return EllipseBoundary(mu, (sxx, sxy, syy), (wmax, wmin), float(wmin * wmax), theta0, rot0, k)
+        return EllipseBoundary(mu, (sxx, sxy, syy), (wmax, wmin), float(det), theta0, rot0, k)
     # rank 1: a segment mu +- s, s = sqrt(w_max) v
     v = np.array([rot0.real, rot0.imag])
     L = math.sqrt(wmax)

@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..cells import FluxMethod
-from .quadrature import Nodes
+from .quadrature import Nodes, flux_density
 
 __all__ = ["center_flux_explicit", "center_flux_implicit", "flux_terms", "green_area", "ray_strip_area"]
 
@@ -49,8 +49,7 @@ def flux_terms(nd: Nodes, method: FluxMethod) -> np.ndarray:
     """Per-node flux integrand of the owner times the weight, complex (m,); sum per owner for the flux."""
     W = nd.W
     if method == "explicit":
-        # (p - q)/D * (n x q')
-        return (nd.p - nd.q) * (W * (np.conj(nd.n) * nd.dq).imag / nd.D)
+        return W * flux_density(nd)
     diff = nd.q - nd.p
     w = diff / np.abs(diff)
     return w * (-W * np.abs(nd.dq) / np.abs(nd.n - w))

@@ -29,9 +29,20 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .boundary import Boundary
 from .rays import Rays
 
-__all__ = ["Arcs", "Brackets", "Scan", "assemble_arcs", "brackets", "certify", "exact_arcs", "no_sliver"]
+__all__ = [
+    "Arcs",
+    "Brackets",
+    "Scan",
+    "assemble_arcs",
+    "brackets",
+    "certify",
+    "converged_step",
+    "exact_arcs",
+    "no_sliver",
+]
 
 #: Parameter values of the ownership scan (a piece shorter than the spacing,
 #: ``L / SCAN_POINTS``, with the same owner on both sides is found by
@@ -45,6 +56,9 @@ ROOT_XTOL = 1e-14
 #: A Newton step shorter than this ends the iteration (its error is ~ step^2).
 ROOT_STEP_TOL = 1e-6
 _ROOT_MAX_ITER = 60
+#: A validity endpoint moves by at most this (times the period) onto a zero of ``kappa`` (a larger
+#: Newton step means a spurious root of the closed form, left as it is).
+POLE_STEP_MAX = 1e-6
 #: Rounds of sliver splitting in :func:`exact_arcs`.
 _SLIVER_ROUNDS = 8
 
@@ -104,7 +118,8 @@ def certify(
     evaluated (validity endpoints, junctions, the boundary's seeds, the
     scan) with ``kappa`` and ``kappa'`` there, the starting samples of
     :func:`pursuit.cell2d.search.complete_samples`, and the validity
-    endpoints with their pursuers.
+    endpoints (moved by one Newton step onto the zeros of ``kappa``) with
+    their pursuers.
     """
     bnd = rays.boundary
     dP = rays.pursuers - bnd.mu
@@ -118,8 +133,14 @@ def certify(
     scan = Scan(scan_T, K[-scan_points:], dK[-scan_points:])
     nv = Tv.size
     Kc = K[: nv + junctions.size].copy()
-    Kc[np.arange(nv), own] = -np.inf  # a pursuer never bounds its own limiting ray
-    return bool(Kc.max(axis=1).min() > BOUNDED_RTOL / scale), scan, (T, K, dK), (Tv, own)
+    rows = np.arange(nv)
+    Kc[rows, own] = -np.inf  # a pursuer never bounds its own limiting ray
+    # one Newton step puts the poles on the zeros of the kappa evaluated (its D may be the
+    # exact one of pursuit.cell2d.gaps, whose zeros the closed form misses by its rounding)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        step = K[rows, own] / dK[rows, own]
+    poles = np.where(np.abs(step) <= POLE_STEP_MAX * bnd.period, Tv - step, Tv)  # NaN fails
+    return bool(Kc.max(axis=1).min() > BOUNDED_RTOL / scale), scan, (T, K, dK), (poles, own)
 
 
 def brackets(scan: Scan, period: float) -> Brackets:
@@ -175,6 +196,24 @@ def hermite_guess(
     return np.array(out)
 
 
+def converged_step(
+    h: np.ndarray, bnd: Boundary, ka: np.ndarray, dka: np.ndarray, kb: np.ndarray, dkb: np.ndarray
+) -> np.ndarray:
+    """True where a Newton step ``h >= 0`` ends the root iteration: ``ROOT_STEP_TOL`` at the local scale.
+
+    After a step ``h`` the error is ``~h^2 / ell`` with ``ell`` the scale on
+    which ``f`` bends; ``ell ~ min |kappa_i / kappa_i'|`` (the log-derivative
+    of a ray length: near a pursuer at distance ``delta`` from a flat side,
+    ``kappa = 2 delta / s^2`` at distance ``s`` from its foot point and
+    ``ell = s / 2``, far below the scan spacing).  So the tolerance is
+    ``ROOT_STEP_TOL`` times ``min(1, ell / spacing)``, tested without
+    division (False for NaN): unchanged in an ordinary cell (``ell ~ 1``).
+    """
+    tol = ROOT_STEP_TOL * bnd.resolution
+    tol_ell = tol * (SCAN_POINTS / bnd.period)
+    return (h <= tol) & (h * np.abs(dka) <= tol_ell * np.abs(ka)) & (h * np.abs(dkb) <= tol_ell * np.abs(kb))
+
+
 def refine_roots(rays: Rays, br: Brackets) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Roots of ``f = kappa_oa - kappa_ob`` bracketed in ``[lo, hi]`` of ``br``, shape (K,).
 
@@ -211,7 +250,9 @@ def refine_roots(rays: Rays, br: Brackets) -> tuple[np.ndarray, np.ndarray, np.n
             out = ~((new >= lo) & (new <= hi))
             new = np.where(out, 0.5 * (lo + hi), new)
             # quadratic convergence: after a Newton step of size h the error is ~h^2
-            done = (np.abs(new - x) <= step_tol) & ~out | (hi - lo <= ROOT_XTOL) | (f == 0.0)
+            h = np.abs(new - x)
+            small = (h <= step_tol) & converged_step(h, bnd, K[idx, ia], dK[idx, ia], K[idx, ib], dK[idx, ib])
+            done = small & ~out | (hi - lo <= ROOT_XTOL) | (f == 0.0)
             if done.all():
                 return new, x, K
             x = new

@@ -32,7 +32,7 @@ import numpy as np
 
 from ..errors import QuadratureWarning
 from .boundary import Frames
-from .ownership import ROOT_STEP_TOL, Arcs, Brackets, assemble_arcs, no_sliver
+from .ownership import Arcs, Brackets, assemble_arcs, converged_step, no_sliver
 from .rays import Rays
 
 __all__ = [
@@ -59,6 +59,9 @@ _MAX_NEW_NODES = 20_000
 #: The fused pass's first-order correction is used only if every Newton step is below this
 #: fraction of the narrowest piece (the integrands vary on the scale of a piece).
 FUSED_WIDTH_RTOL = 1e-5
+#: Where some ray denominator is below this times the scale (a pursuer close to E), the flux
+#: integrand is checked by the adaptive halving too.
+FLUX_CHECK_RTOL = 1e-3
 #: A piece ending closer than this fraction of its width to a pole of its owner's ray length is graded.
 POLE_GAP = 0.25
 #: ... and closer than this fraction of the period (ordinary pieces are left as they are).
@@ -223,9 +226,11 @@ def eval_nodes(
         owner = np.concatenate([owner, extra_owner])
     a, da, n, dn = rays.boundary.frames(T)
     p = rays.pursuers[owner]
-    dc = np.conj(p - a)
-    D = (dc * n).real
-    r = (dc * (p - a)).real / (2.0 * D)
+    d = p - a
+    dc = np.conj(d)
+    N2 = (dc * d).real
+    D = rays.exact_gaps((dc * n).real, N2, d, n, owner)
+    r = N2 / (2.0 * D)
     # r = |d|^2 / (2 D), d = p - a: r' = (-d^T a' - r D') / D
     dr = -((dc * da).real + r * (dc * dn).real) / D
     q = a + r * n
@@ -282,7 +287,7 @@ def fused_nodes(
         delta = -(Kx[idx, oa] - Kx[idx, ob]) / (dKx[idx, oa] - dKx[idx, ob])
     x1 = x0 + delta
     ok = bool(
-        (np.abs(delta) <= ROOT_STEP_TOL * bnd.resolution).all()  # False for NaN
+        converged_step(np.abs(delta), bnd, Kx[idx, oa], dKx[idx, oa], Kx[idx, ob], dKx[idx, ob]).all()
         and np.abs(delta).max() <= FUSED_WIDTH_RTOL * float((arcs0.hi - arcs0.lo).min())
         and ((x1 >= lo) & (x1 <= hi)).all()
         and no_sliver(Kx, oa, ob)[0].all()
@@ -317,7 +322,9 @@ def refined(rays: Rays, start: Start, gauss: int) -> Nodes:
     """The nodes of ``start`` with every inaccurate sub-interval halved, recursively.
 
     A sub-interval whose Green integrand has Legendre tail coefficients
-    above ``QUAD_RTOL`` (relative to the area) is halved, up to
+    above ``QUAD_RTOL`` (relative to the area) is halved (so is one whose
+    explicit flux integrand's are, relative to the largest flux, when some
+    ray denominator ``D`` is below ``FLUX_CHECK_RTOL`` times the scale), up to
     ``_MAX_REFINE`` times (or until one level would need more than
     ``_MAX_NEW_NODES`` nodes); this resolves the sharp peaks of ``r`` in nearly
     unbounded cells without cost in the common case.  Issues a
@@ -325,10 +332,20 @@ def refined(rays: Rays, start: Start, gauss: int) -> Nodes:
     """
     todo, n_gauss, (sub_lo, width, sub_owner), _ = start
     done = []
+    period = rays.boundary.period
     # (tail error of a sub-interval) > QUAD_RTOL * area * width / period
-    thresh = QUAD_RTOL * abs(0.5 * np.dot(todo.W, todo.green)) / rays.boundary.period
+    thresh = QUAD_RTOL * abs(0.5 * np.dot(todo.W, todo.green)) / period
+    # a pursuer close to E: its flux integrand peaks where the area's does not (checked as well)
+    near = bool((todo.D[:n_gauss] < FLUX_CHECK_RTOL * rays.scale).any())
+    if near:
+        fx = flux_density(todo)
+        F = np.bincount(todo.owner, (todo.W * fx).real) + 1j * np.bincount(todo.owner, (todo.W * fx).imag)
+        fthresh = QUAD_RTOL * float(np.abs(F).max()) / period
     for level in range(_MAX_REFINE + 1):
         bad = _needs_halving(todo.green[:n_gauss], gauss, thresh)
+        if near:
+            fx = flux_density(todo)[:n_gauss]
+            bad |= _needs_halving(fx.real, gauss, fthresh) | _needs_halving(fx.imag, gauss, fthresh)
         if level == _MAX_REFINE or not bad.any() or np.count_nonzero(bad) * gauss > _MAX_NEW_NODES:
             if bad.any():
                 _warn_outside_package(
@@ -348,6 +365,11 @@ def refined(rays: Rays, start: Start, gauss: int) -> Nodes:
         todo = eval_nodes(rays, Subintervals(sub_lo, width, sub_owner), gauss)
         n_gauss = todo.W.size
     return done[0] if len(done) == 1 else Nodes(*(np.concatenate(col) for col in zip(*done)))
+
+
+def flux_density(nd: Nodes) -> np.ndarray:
+    """The explicit flux integrand ``(p - q)/D (n x q')`` of the owner at every node, complex (m,)."""
+    return (nd.p - nd.q) * ((np.conj(nd.n) * nd.dq).imag / nd.D)
 
 
 def _warn_outside_package(message: str) -> None:

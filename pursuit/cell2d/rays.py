@@ -20,13 +20,21 @@ exactly when ``max_i kappa_i > 0`` on the whole boundary of E.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from .boundary import EllipseBoundary, Frames, SegmentBoundary
+from .gaps import precise_gaps
 
 __all__ = ["Rays"]
+
+#: ``D`` is recomputed without cancellation (:mod:`pursuit.cell2d.gaps`) where ``|p - a|^2`` is below
+#: this times the squared scale (the rounding ``~eps scale`` of ``D`` then matters to ``kappa``) ...
+NEAR_RTOL = 1e-3
+#: ... and ``|D|`` below this times the scale (it has lost more than ~6 of its digits).
+GAP_RTOL = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,6 +43,37 @@ class Rays:
 
     boundary: EllipseBoundary | SegmentBoundary
     pursuers: np.ndarray
+
+    @functools.cached_property
+    def offsets(self) -> np.ndarray:
+        """``p_i - mu`` (N,), complex: fixed once, so the exact ``D`` is a smooth function of ``n``."""
+        return self.pursuers - self.boundary.mu
+
+    @functools.cached_property
+    def scale(self) -> float:
+        """The configuration's length scale ``max_i |p_i - mu| + size(E)``."""
+        return float(np.abs(self.offsets).max()) + self.boundary.size
+
+    def exact_gaps(
+        self, D: np.ndarray, N2: np.ndarray, d: np.ndarray, n: np.ndarray, owner: np.ndarray | None
+    ) -> np.ndarray:
+        """``D`` with the entries that may have cancelled recomputed exactly (:mod:`pursuit.cell2d.gaps`).
+
+        ``D``, ``N2 = |d|^2`` and ``d = p - a`` are (m, N) with normals ``n``
+        (m, 1) (``owner`` None), or (m,) with normals (m,) and the pursuer of
+        each entry ``owner`` (m,).  One reduction when nothing is near.
+        """
+        scale = self.scale
+        near = NEAR_RTOL * scale * scale
+        if N2.size == 0 or N2.min() >= near:
+            return D
+        bad = (N2 < near) & (np.abs(D) < GAP_RTOL * scale)
+        if not bad.any():
+            return D
+        dP = self.offsets[owner] if owner is not None else np.broadcast_to(self.offsets, D.shape)
+        out = D.copy()
+        out[bad] = precise_gaps(self.boundary, dP[bad], d[bad], np.broadcast_to(n, D.shape)[bad])
+        return out
 
     def kappa(self, T: np.ndarray) -> np.ndarray:
         """``kappa_i = 2 D_i / |p_i - a|^2`` of every pursuer at ``T`` (m,): (m, N)."""
@@ -48,7 +87,8 @@ class Rays:
         """:meth:`kappa` from already evaluated frames (m,)."""
         d = self.pursuers[None, :] - fr.a[:, None]  # p_i - a, (m, N)
         dc = np.conj(d)
-        return 2.0 * (dc * fr.n[:, None]).real / (dc * d).real
+        N2 = (dc * d).real
+        return 2.0 * self.exact_gaps((dc * fr.n[:, None]).real, N2, d, fr.n[:, None], None) / N2
 
     def kappa_slope_at(self, fr: Frames) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`kappa_slope` from already evaluated frames (m,).
@@ -59,7 +99,7 @@ class Rays:
         d = self.pursuers[None, :] - fr.a[:, None]  # p_i - a, (m, N)
         dc = np.conj(d)
         N2 = (dc * d).real
-        kap = 2.0 * (dc * fr.n[:, None]).real / N2
+        kap = 2.0 * self.exact_gaps((dc * fr.n[:, None]).real, N2, d, fr.n[:, None], None) / N2
         dkap = (2.0 * (dc * fr.dn[:, None]).real + 2.0 * kap * (dc * fr.da[:, None]).real) / N2
         return kap, dkap
 
