@@ -15,7 +15,8 @@ the compiled map is checked against cvxpy at a random point when built.
 **State.**  A :class:`ConicMap` is immutable (read-only arrays) and depends
 only on the size, so it is compiled once per process and shared (a memo
 guarded by a lock).  A :class:`FastOuterImageSDP` adds its own solver
-settings and, built on demand, its own cvxpy reference problem.
+settings, its own sparse ``A`` whose values each solve overwrites (Clarabel
+copies its input), and, built on demand, its own cvxpy reference problem.
 
 The conic form is read through cvxpy internals (``dims_to_solver_cones``,
 ``chain.invert``, the ``dims`` object), which is why ``pyproject.toml`` pins
@@ -244,6 +245,11 @@ class FastOuterImageSDP:
         self._settings = clarabel.DefaultSettings()
         self._settings.verbose = False
         self._reference: OuterImageSDP | None = None
+        # this problem's own A, its values overwritten by each solve: building a
+        # fresh scipy matrix (format checks) cost more than the data update itself
+        A0, _, _ = self._map.matrices(np.zeros(self.n_params + 1))
+        self._A = A0
+        self._cones = list(self._map.cones)
 
     @property
     def reference(self) -> OuterImageSDP:
@@ -259,19 +265,37 @@ class FastOuterImageSDP:
         return self.reference.conic_data(p)
 
     def _matrices(self, v: FloatArray) -> tuple[sp.csc_matrix, FloatArray, FloatArray]:
-        return self._map.matrices(v)
+        """``(A, b, c)`` at ``v = [1; p]``, ``A`` being this problem's buffer (valid until the next call).
+
+        Clarabel copies its input when a solver is built, so the buffer may be
+        overwritten afterwards.
+        """
+        y = self._map.D @ v
+        nA, nb = self._map.nA, self._map.shape[0]
+        self._A.data[:] = y[:nA]
+        return self._A, y[nA : nA + nb], y[nA + nb :]
 
     def solve(self, T: ArrayLike, quadrics: Sequence[Quadric]) -> SDPResult:
-        """As :meth:`OuterImageSDP.solve`; never raises for solver trouble."""
+        """As :meth:`OuterImageSDP.solve`; never raises for solver trouble.
+
+        Raises
+        ------
+        ValueError
+            If ``T`` is not ``(r, m)`` or the quadrics are not ``K`` triples of size ``m``.
+        """
+        if np.shape(T) != (self.r, self.m) or len(quadrics) != self.K:
+            raise ValueError(
+                f"expected T of shape {(self.r, self.m)} and {self.K} quadrics, "
+                f"got T {np.shape(T)} and {len(quadrics)}"
+            )
         v = parameter_vector(T, quadrics, self._iu)
         if v.shape[0] != self.n_params + 1:
             raise ValueError(f"expected data of size (m, r, K) = {(self.m, self.r, self.K)}")
         if not np.all(np.isfinite(v)):
             return SDPResult("solver_error: non-finite problem data", None)
-        A, b, c = self._map.matrices(v)
-        cones = list(self._map.cones)
+        A, b, c = self._matrices(v)
         try:
-            solution = clarabel.DefaultSolver(self._map.P, c, A, b, cones, self._settings).solve()
+            solution = clarabel.DefaultSolver(self._map.P, c, A, b, self._cones, self._settings).solve()
         except (ValueError, RuntimeError, TypeError) as exc:  # bad data reported by the bindings
             return SDPResult(f"solver_error: {exc}", None)
         status = clarabel_status(solution.status)

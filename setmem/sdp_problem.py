@@ -37,15 +37,24 @@ def n_params(m: int, r: int, K: int) -> int:
 def parameter_vector(
     T: ArrayLike, quadrics: Sequence[Quadric], iu: tuple[NDArray[np.intp], NDArray[np.intp]]
 ) -> FloatArray:
-    """``[1; p]``: ``T`` row-major, the upper triangles ``iu`` of the symmetrised ``P_k``, ``q_k``, ``s``."""
-    parts = [np.ones(1), np.asarray(T, dtype=float).ravel()]
-    qs, ss = [], []
-    for P, q, sk in quadrics:
-        P = np.asarray(P, dtype=float)
-        parts.append((0.5 * (P + P.T))[iu])
-        qs.append(np.asarray(q, dtype=float))
-        ss.append(sk)
-    return np.concatenate(parts + qs + [np.asarray(ss, dtype=float)])
+    """``[1; p]``: ``T`` row-major, the upper triangles ``iu`` of the symmetrised ``P_k``, ``q_k``, ``s``.
+
+    ``T`` is ``(r, m)``, each quadric ``(P_k (m, m), q_k (m,), s_k)``; the
+    result has length ``1 + n_params(m, r, K)``.  Built with one stacked
+    array per kind (not per quadric): it is on the path of every solve.
+    """
+    Tm = np.asarray(T, dtype=float)
+    try:
+        P = np.asarray([Pk for Pk, _, _ in quadrics], dtype=float)
+        q = np.asarray([qk for _, qk, _ in quadrics], dtype=float)
+        s = np.asarray([sk for _, _, sk in quadrics], dtype=float)
+    except (TypeError, ValueError) as exc:  # ragged or non-numeric input
+        raise ValueError(f"malformed quadrics (P, q, s) of one size m: {exc}") from None
+    m = q.shape[-1] if q.ndim == 2 else -1
+    if P.shape != (len(s), m, m) or q.shape != (len(s), m) or len(iu[0]) != m * (m + 1) // 2:
+        raise ValueError(f"quadrics must be (P (m, m), q (m,), s) triples of one size m, got P {P.shape}")
+    tri = (0.5 * (P + P.transpose(0, 2, 1)))[:, iu[0], iu[1]]
+    return np.concatenate([np.ones(1), Tm.ravel(), tri.ravel(), q.ravel(), s])
 
 
 @dataclass(frozen=True)
