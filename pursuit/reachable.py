@@ -58,8 +58,8 @@ def _inside_or_on(estimate: Ellipsoid, P: np.ndarray) -> np.ndarray:
 def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Index arrays ``(i, j)`` of all pairs ``i < j < n``, in row-major order (read-only)."""
     i, j = np.triu_indices(n, 1)
-    i.flags.writeable = False
-    j.flags.writeable = False
+    for a in (i, j):
+        a.flags.writeable = False
     return i, j
 
 
@@ -292,17 +292,27 @@ class SafeReachableSet:
             return self.flux_pursuer(i, method=method)
         return self._full(self._bounded_cell().flux(method=method))
 
-    def flux_pursuer(self, i: int, *, method: FluxMethod = "explicit") -> np.ndarray:
-        """Flux of one pursuer, shape (d,): integrates only its own boundary piece."""
+    def _pursuer(self, i: int) -> int:
+        """``i`` as an index in [0, N), else a ``ValueError``."""
         N = self._pursuers.shape[0]
         if not (isinstance(i, (int, np.integer)) and -N <= i < N):
             raise ValueError(f"pursuer index must be an integer in [0, {N}), got {i!r}")
+        return int(i) % N
+
+    def flux_pursuer(self, i: int, *, method: FluxMethod = "explicit") -> np.ndarray:
+        """Flux of one pursuer, shape (d,): integrates only its own boundary piece."""
+        i = self._pursuer(i)
         cell = self._bounded_cell()
-        i = int(i) % N
         if self._inside[i]:
             return np.zeros(self.dim)
         k = int(np.searchsorted(self._index, i))
         return np.asarray(self._frame.scaled(np.asarray(cell.flux_pursuer(k, method=method)), self.dim - 1))
+
+    def neighbours(self, i: int) -> np.ndarray:
+        """Sorted pursuers whose pieces touch ``i``'s (2-D: adjacent arcs; 3-D: a shared mesh edge), (k,)."""
+        i, ab = self._pursuer(i), _touching(self._bounded_cell())
+        b = ab[np.isin(ab[:, 0], np.flatnonzero(self._index == i)), 1]
+        return np.setdiff1d(self._index[b], [i])
 
     def flux_center(self, *, method: FluxMethod = "explicit") -> np.ndarray:
         """Centre flux ``dA/dmu``, shape (d,); equals ``-sum_i dA/dp_i`` (Lemma 1)."""
@@ -345,6 +355,20 @@ class SafeReachableSet:
 
     def __repr__(self) -> str:
         return f"SafeReachableSet(dim={self.dim}, pursuers={self._pursuers.shape[0]}, bounded={self.bounded})"
+
+
+def _touching(cell: Cell) -> np.ndarray:
+    """Pairs ``(a, b)`` of cell pursuers whose pieces touch, shape (m, 2), both orders, ``a == b`` kept."""
+    if isinstance(cell, Cell2D):  # the arcs cover the period in order: each touches the next
+        own = np.asarray(cell.arcs.owner)
+        return np.concatenate([np.stack([own, np.roll(own, -1)], 1), np.stack([np.roll(own, -1), own], 1)])
+    m = cell.mesh()  # pieces are meshed on their own: merge equal vertices, pair the sides of each edge
+    el = np.unique(m.vertices, axis=0, return_inverse=True)[1].reshape(-1)[m.elements]
+    edges = np.sort(np.concatenate([el[:, [0, 1]], el[:, [1, 2]], el[:, [2, 0]]]), axis=1)
+    order = np.lexsort((edges[:, 1], edges[:, 0]))
+    e, own = edges[order], np.tile(m.owner, 3)[order]
+    pairs = np.stack([own[:-1], own[1:]], 1)[np.all(e[1:] == e[:-1], axis=1)]
+    return np.concatenate([pairs, pairs[:, ::-1]])
 
 
 def _checked_pursuers(estimate: Ellipsoid, pursuers: Any) -> np.ndarray:

@@ -13,6 +13,9 @@ One step of length ``dt`` (paper Sections 4-5), from time ``t_j`` to ``t_{j+1}``
    :class:`~pursuit.sensing.Sensing`), giving ``E_{j+1}``;
 4. capture when some pursuer is within ``capture_radius`` of the true evader.
 
+With ``PursuitConfig(estimates="independent" | "neighbours")`` each pursuer
+runs its own filter and decides on its own estimate (:mod:`pursuit.estimates`).
+
 The area-minimizing policy acts on the uncertainty-aware cell; where that
 is undefined (a pursuer inside the estimate) or unbounded it acts through
 its fallback (by default move-to-centroid on the estimate's centre, itself
@@ -37,16 +40,16 @@ from numpy.linalg import norm
 from setmem import Ellipsoid, minkowski_sum
 
 from ._vocabulary import FALLBACKS, FILTERS, POLICIES, RngLike, as_rng, check_choice, label_of
-from .errors import InvalidConfigurationError
+from .estimates import ESTIMATES, Plan, PursuerEstimates, check_estimates, shared_plan
+from .estimates import area_increase as _area_increase  # the loop's name for it (tests patch it)
 from .evaders import as_evader
 from .filters import filter_factory, make_filter
-from .policies import CONTAINS_TOL, decide, make_policy, outside_cell
-from .protocols import Evader, FilterFactory, Policy, SensingModel
-from .reachable import SafeReachableSet
+from .policies import CONTAINS_TOL, make_policy, outside_cell
+from .protocols import Evader, Filter, FilterFactory, Policy, SensingModel
 from .results import EpisodeResult
 from .sensing import Sensing
 
-__all__ = ["FILTERS", "POLICIES", "EpisodeResult", "EpisodeStepper", "PursuitConfig", "simulate"]
+__all__ = ["ESTIMATES", "FILTERS", "POLICIES", "EpisodeResult", "EpisodeStepper", "PursuitConfig", "simulate"]
 
 #: Evader speeds up to ``evader_speed * (1 + SPEED_RTOL)`` are within the configuration's bound.
 SPEED_RTOL = 1e-12
@@ -93,6 +96,9 @@ class PursuitConfig:
         fixed between two updates.  1 is the paper's setting; larger values
         approach the continuous-time control of Theorem 1 (the area's
         growth over one control step is O((dt/substeps)^2)).
+    estimates : {"shared", "independent", "neighbours"}
+        One shared filter (the paper), or one per pursuer from its own
+        sensor, optionally fusing its neighbours' (:mod:`pursuit.estimates`).
     """
 
     dt: float = 1.0
@@ -105,6 +111,7 @@ class PursuitConfig:
     policy: str | Policy = "area_min"
     substeps: int = 1
     fallback: str | Policy = "point_voronoi"
+    estimates: str = "shared"
 
     def __post_init__(self) -> None:
         for name in ("substeps", "max_steps"):
@@ -126,6 +133,7 @@ class PursuitConfig:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         if not self.evader_speed >= 0:
             raise ValueError(f"evader_speed must be >= 0, got {self.evader_speed}")
+        check_estimates(self.estimates, self.sensing)
 
     def make_policy(self) -> Policy:
         """The pursuers' policy: made by name (with the fallback), or the policy object."""
@@ -147,16 +155,6 @@ class PursuitConfig:
         return out
 
 
-@dataclass(frozen=True)
-class _Plan:
-    """The pursuers' decision at one control step, and what the loop records of it."""
-
-    velocities: np.ndarray
-    cell: SafeReachableSet | None  # the cell of the pursuers outside the estimate
-    inside: np.ndarray  # (N,) bool, pursuers inside the estimate
-    fallback: bool
-
-
 _RECORDED = ("evader", "pursuers", "center", "shape", "area", "min_distance", "max_eig", "inside", "fallback")
 
 
@@ -168,7 +166,8 @@ class EpisodeStepper:
     for bit; :meth:`result` gives its :class:`EpisodeResult`.  :meth:`step`
     may take the pursuers' and/or the evader's velocities from outside (a
     learning agent).  State: ``evader_position`` (d,), ``pursuer_positions``
-    (N, d), ``filter.estimate``, ``steps`` (intervals done), ``capture_time``.
+    (N, d), ``filter.estimate``, ``steps`` (intervals done), ``capture_time``; with
+    per-pursuer estimates ``filter`` is a :class:`pursuit.estimates.PursuerEstimates`.
 
     Parameters
     ----------
@@ -200,14 +199,18 @@ class EpisodeStepper:
                 "the filter's prediction would not contain its motion"
             )
         self.sensing = copy.deepcopy(cfg.sensing)
-        self.filter = make_filter(cfg.filter, scenario.estimate)
+        self.filter: Filter | PursuerEstimates = make_filter(cfg.filter, scenario.estimate)
+        if cfg.estimates != "shared":  # one filter per pursuer
+            self.filter = PursuerEstimates(
+                cfg.filter, scenario.estimate, len(scenario.pursuers), cfg.estimates
+            )
         self.reach = Ellipsoid.ball(np.zeros(scenario.dim), cfg.evader_speed * cfg.dt)
         self.evader_position = np.array(scenario.evader, dtype=float)
         self.pursuer_positions = np.array(scenario.pursuers, dtype=float)
         self.recording, self.steps = bool(record), 0
         self.records: dict[str, list[Any]] = {k: [] for k in _RECORDED}
         self.increases: list[float] = []
-        self._plan: _Plan | None = None
+        self._plan: Plan | None = None
         if self.recording:
             self._record(self.plan())
         self.capture_time = 0.0 if self.distance() <= cfg.capture_radius else None  # starts captured
@@ -222,7 +225,7 @@ class EpisodeStepper:
         """Captured, or ``max_steps`` intervals done (a timeout): :meth:`step` may not be called again."""
         return self.captured or self.steps >= self.config.max_steps
 
-    def plan(self) -> _Plan:
+    def plan(self) -> Plan:
         """The policy's decision on the current state (asked once per state, then kept)."""
         self._plan = self._plan if self._plan is not None else self._decide()
         return self._plan
@@ -231,7 +234,7 @@ class EpisodeStepper:
         """The library policy's velocities for the current state, shape (N, d) (a copy)."""
         return np.array(self.plan().velocities)
 
-    def _decide(self, given: Any = None) -> _Plan:
+    def _decide(self, given: Any = None) -> Plan:
         """The policy's plan, or one of velocities ``given`` from outside (checked: (N, d), finite)."""
         estimate, P = self.filter.estimate, self.pursuer_positions
         if given is not None:
@@ -239,13 +242,10 @@ class EpisodeStepper:
             if U.shape != P.shape or not np.all(np.isfinite(U)):
                 raise ValueError(f"pursuer velocities must be finite, of shape {P.shape}; got {given!r}")
             no_cell = (None, np.zeros(P.shape[0], dtype=bool))  # nothing recorded: no cell needed
-            return _Plan(U, *(outside_cell(estimate, P) if self.recording else no_cell), False)
-        d = decide(self.policy, estimate, P)
-        if d.cell is None:
-            cell, inside = outside_cell(estimate, P)
-        else:
-            cell, inside = d.cell, np.asarray(estimate.contains(P, tol=CONTAINS_TOL), dtype=bool)
-        return _Plan(np.asarray(d.velocities, dtype=float), cell, inside, bool(d.fallback))
+            return Plan(U, *(outside_cell(estimate, P) if self.recording else no_cell), False)
+        if isinstance(self.filter, PursuerEstimates):
+            return self.filter.plan(self.policy, P)
+        return shared_plan(self.policy, estimate, P)
 
     def step(self, pursuer_velocities: Any = None, evader_velocity: Any = None) -> None:
         """Advance one measurement interval (steps 1-4 of the module docstring).
@@ -266,7 +266,7 @@ class EpisodeStepper:
         if self.recording:
             self._record(None if self.captured else self.plan())
 
-    def _record(self, plan: _Plan | None) -> None:
+    def _record(self, plan: Plan | None) -> None:
         """Append the current state; ``plan`` None at capture (no cell: area nan)."""
         E, rec = self.filter.estimate, self.records
         area = float("nan") if plan is None else float("inf") if plan.cell is None else plan.cell.measure
@@ -291,7 +291,7 @@ class EpisodeStepper:
             raise ValueError(f"{who} is {v!r}; expected a finite velocity of shape {e.shape}, |v| <= {vmax}")
         return v
 
-    def _interval(self, plan: _Plan, replan: Callable[[], _Plan], evader_velocity: Any) -> float | None:
+    def _interval(self, plan: Plan, replan: Callable[[], Plan], evader_velocity: Any) -> float | None:
         """Move through the current interval (control substeps); the capture time or None."""
         cfg = self.config
         h = cfg.dt / cfg.substeps
@@ -314,6 +314,9 @@ class EpisodeStepper:
 
     def _filter_step(self) -> None:
         """Measure (noise bounds from a cheap outer bound of the prediction), predict, update."""
+        if isinstance(self.filter, PursuerEstimates):
+            self.filter.step(self.sensing, self.evader_position, self.pursuer_positions, self.reach, self.rng)
+            return
         predicted = minkowski_sum(self.filter.estimate, self.reach, method="trace")
         measurements = self.sensing.measure(self.evader_position, self.pursuer_positions, predicted, self.rng)
         self.filter.predict(self.reach)
@@ -330,6 +333,10 @@ class EpisodeStepper:
             "policy": label_of(cfg.policy),
             "filter": label_of(cfg.filter),
         }
+        if isinstance(self.filter, PursuerEstimates):  # per-pursuer containment, see pursuit.estimates
+            labels["estimates"] = cfg.estimates
+            labels["estimate_violations"] = self.filter.violations.tolist()
+            labels["neighbours_undefined"] = self.filter.undefined
         labels.update(meta or {})
         arrays = {k: np.array(v) for k, v in self.records.items()}
         t = np.arange(len(arrays["area"])) * cfg.dt
@@ -382,19 +389,3 @@ def simulate(
     while not ep.done:
         ep.step()
     return ep.result(meta)
-
-
-def _area_increase(estimate: Ellipsoid, plan: _Plan, P_next: np.ndarray) -> float:
-    """Relative change of ``A_E`` when only the pursuers move (nan if undefined, inf if unbounded)."""
-    S = plan.cell
-    if S is None or np.any(plan.inside) or not S.bounded:
-        return float("nan")
-    if np.any(estimate.contains(P_next, tol=CONTAINS_TOL)):
-        return float("nan")
-    try:
-        after = SafeReachableSet(estimate, P_next)
-    except InvalidConfigurationError:  # e.g. two pursuers met
-        return float("nan")
-    if not after.bounded:
-        return float("inf")
-    return float((after.measure - S.measure) / S.measure)

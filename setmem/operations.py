@@ -130,7 +130,8 @@ def _intersection_sdp(
         return fallback()  # a point: the closed form decides membership exactly
     m = L.shape[1]
     pulled = [c.pullback(L, base.center) for c in cons]
-    if max(np.linalg.norm(c.H, 2) for c in pulled) <= _THIN_SWITCH:
+    # |H|_F >= |H|_2, so the cheap Frobenius norm clears most sets without an SVD
+    if not any(np.linalg.norm(c.H) > _THIN_SWITCH and np.linalg.norm(c.H, 2) > _THIN_SWITCH for c in pulled):
         constraints = [Constraint(np.eye(m), np.zeros(m)), *pulled]
         return sdp_outer_image(L, base.center, constraints, fallback, problems)
     R = fallback()  # raises EmptyIntersectionError for disjoint sets
@@ -276,7 +277,7 @@ def update(
     _check_ellipsoids([E], "E")
     source = _problems(problems)
     parts = measurement_constraints(measurements, E.dim, C)
-    return _beyond_rounding(lambda ps: _intersect(E, ps, method, source), parts, _reach(E))
+    return _beyond_rounding(lambda ps: _intersect(E, ps, method, source), parts, lambda: _reach(E))
 
 
 def _reach(E: Ellipsoid) -> float:
@@ -284,10 +285,12 @@ def _reach(E: Ellipsoid) -> float:
     return float(np.linalg.norm(E.center)) + math.sqrt(max(float(E.eig[0][-1]), 0.0))
 
 
-def _beyond_rounding(step: Callable[[list[Part]], Ellipsoid], parts: list[Part], reach: float) -> Ellipsoid:
+def _beyond_rounding(
+    step: Callable[[list[Part]], Ellipsoid], parts: list[Part], reach: Callable[[], float]
+) -> Ellipsoid:
     """``step(parts)``; if that proves the data empty, ``step`` of them relaxed by their rounding.
 
-    Data ``y = fl(C x + v)`` of a state ``|x| <= reach`` that miss each other by
+    Data ``y = fl(C x + v)`` of a state ``|x| <= reach()`` (computed only then) that miss each other by
     less than their own rounding (a point-like exact set: strips touching on an
     exact sensor's plane) are consistent: only data inconsistent beyond it are
     rejected (:func:`setmem.measurements.rounding_relaxed`), with the first error.
@@ -295,7 +298,7 @@ def _beyond_rounding(step: Callable[[list[Part]], Ellipsoid], parts: list[Part],
     try:
         return step(parts)
     except EmptyIntersectionError as exc:
-        relaxed = rounding_relaxed(parts, reach)
+        relaxed = rounding_relaxed(parts, reach())
         if relaxed is None:
             raise
         try:
@@ -331,7 +334,10 @@ def predict_update(
     Am, Bm = _dynamics(E, disturbance, A, B)
     quads = measurement_constraints(measurements, E.dim, C)
     source = _problems(problems)
-    reach = float(np.linalg.norm(Am, 2)) * _reach(E) + float(np.linalg.norm(Bm, 2)) * _reach(disturbance)
+
+    def reach() -> float:
+        return float(np.linalg.norm(Am, 2)) * _reach(E) + float(np.linalg.norm(Bm, 2)) * _reach(disturbance)
+
     return _beyond_rounding(lambda ps: _step(E, disturbance, Am, Bm, ps, method, source), quads, reach)
 
 

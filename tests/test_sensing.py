@@ -160,3 +160,88 @@ def test_zero_factor_is_exact():
 def test_bad_input(kw):
     with pytest.raises(ValueError):
         Sensing(**kw)
+
+
+# ---------------------------------------------------------------- the noise floor (issue 9, item 7)
+
+
+def reference_measure(factor, mode, draw, evader, P, predicted, rng):
+    """Today's model without a floor, written out here: ``(y, bound)`` per measurement."""
+    d = evader.shape[0]
+    dist = np.linalg.norm(P - evader, axis=1)
+    reach = np.linalg.norm(P - predicted.center, axis=1) + float(np.sqrt(predicted.eig[0][-1]))
+    sensors = [(int(np.argmin(dist)), float(dist.min()))] if mode == "shared" else enumerate(dist.tolist())
+    out = []
+    for i, di in sensors:
+        g = rng.standard_normal(d)
+        g /= np.linalg.norm(g)
+        on = draw == "boundary" or (draw == "mixed" and rng.random() < 0.5)
+        y = evader + factor * di * g * (1.0 if on else rng.random() ** (1.0 / d))
+        if mode == "shared":
+            from_y, from_prior = np.min(np.linalg.norm(P - y, axis=1)), float(np.min(reach))
+        else:
+            from_y, from_prior = float(np.linalg.norm(P[i] - y)), float(reach[i])
+        bound = factor * min(from_y / (1.0 - factor), from_prior)
+        out.append((y, bound * (1.0 + 1e-12) + 1e-12))
+    return out
+
+
+@pytest.mark.parametrize("mode", SENSING_MODES)
+@pytest.mark.parametrize("draw", NOISE_DRAWS)
+def test_zero_floor_is_bit_identical_to_the_model_without_floor(mode, draw):
+    rng = np.random.default_rng(77)
+    for _ in range(40):
+        e, P, predicted = random_setup(rng, int(rng.choice([2, 3])))
+        factor = float(rng.choice([0.0, 0.1, 0.4]))
+        seed = int(rng.integers(2**31))
+        got = Sensing(factor, mode, draw, floor=0.0).measure(e, P, predicted, np.random.default_rng(seed))
+        ref = reference_measure(factor, mode, draw, e, P, predicted, np.random.default_rng(seed))
+        for m, (y, bound) in zip(got, ref, strict=True):
+            assert np.array_equal(np.asarray(m.y), y)
+            assert np.array_equal(
+                np.asarray(m.noise.shape), Ellipsoid.ball(np.zeros(e.shape[0]), bound).shape
+            )
+
+
+@pytest.mark.parametrize("d", [2, 3])
+@pytest.mark.parametrize("mode", SENSING_MODES)
+def test_floor_bound_contains_the_worst_case_noise(mode, d):
+    """Draws on the sphere of the noise ball, floors active and not: the bound always holds."""
+    rng = np.random.default_rng([d, 7, SENSING_MODES.index(mode)])
+    active = 0
+    for _ in range(300):
+        e, P, predicted = random_setup(rng, d)
+        factor, floor = float(rng.choice([0.0, 0.1, 0.4, 0.8])), float(rng.choice([0.5, 3.0, 20.0]))
+        dist = np.linalg.norm(P - e, axis=1)
+        ms = Sensing(factor, mode, "boundary", floor=floor).measure(e, P, predicted, rng)
+        for i, m in enumerate(ms):
+            own = dist.min() if mode == "shared" else dist[i]
+            w = np.asarray(m.y) - e
+            true_radius = max(floor, factor * own)
+            active += floor > factor * own
+            np.testing.assert_allclose(np.linalg.norm(w), true_radius, rtol=BOUNDARY_RTOL)
+            assert noise_gauge2(m.noise, w) <= 1.0, (factor, floor, own)
+            assert noise_radius(m.noise) >= floor  # never below the floor (the truth may be on it)
+    assert active > 100  # the floor was the active term often
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_own_sensor_bound_contains_the_worst_case_noise(d):
+    """``measure_pursuer``: one pursuer's sensor, its bound from its own predicted estimate."""
+    rng = np.random.default_rng(900 + d)
+    for _ in range(400):
+        e, P, predicted = random_setup(rng, d, n_pursuers=1)
+        factor, floor = float(rng.choice([0.0, 0.2, 0.6])), float(rng.choice([0.0, 1.0, 10.0]))
+        s = Sensing(factor, "shared", "boundary", floor=floor)
+        m = s.measure_pursuer(e, P[0], predicted, rng)
+        w = np.asarray(m.y) - e
+        np.testing.assert_allclose(
+            np.linalg.norm(w), max(floor, factor * np.linalg.norm(P[0] - e)), rtol=1e-12
+        )
+        assert noise_gauge2(m.noise, w) <= 1.0
+
+
+@pytest.mark.parametrize("floor", [-1.0, float("nan"), float("inf"), True])
+def test_bad_floor(floor):
+    with pytest.raises(ValueError, match="noise floor"):
+        Sensing(floor=floor)
