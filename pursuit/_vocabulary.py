@@ -27,6 +27,7 @@ __all__ = [
     "FILTERS",
     "NOISE_DRAWS",
     "POLICIES",
+    "PUBLISHED_POLICIES",
     "SENSING_MODES",
     "RngLike",
     "as_rng",
@@ -38,9 +39,11 @@ __all__ = [
 ]
 
 #: Pursuer policies by name (:func:`pursuit.policies.make_policy`).
-POLICIES = ("area_min", "point_voronoi", "pure_pursuit")
+POLICIES = ("area_min", "point_voronoi", "pure_pursuit", "guarded_voronoi")
+#: The policies of the published reproduction (``python -m pursuit reproduce`` runs these by default).
+PUBLISHED_POLICIES = POLICIES[:3]
 #: Policies the area-minimizing pursuers may fall back to (cell undefined or unbounded).
-FALLBACKS = POLICIES[1:]
+FALLBACKS = ("point_voronoi", "pure_pursuit")
 #: Set-membership filters by name; ``"fused"`` is one SDP per step for predict and update together.
 FILTERS = ("volume", "trace", "sdp", "fused")
 #: Sensing modes of :class:`pursuit.sensing.Sensing`.

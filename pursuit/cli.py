@@ -25,7 +25,8 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__
-from ._vocabulary import FALLBACKS, FILTERS, NOISE_DRAWS, POLICIES, SENSING_MODES
+from ._vocabulary import FALLBACKS, FILTERS, NOISE_DRAWS, POLICIES, PUBLISHED_POLICIES, SENSING_MODES
+from .estimates import ESTIMATES
 from .evaders import EVADERS
 
 __all__ = ["PAPER_STRATEGIES", "main", "parser"]
@@ -128,6 +129,12 @@ def _run_options(r: argparse.ArgumentParser) -> None:
     _add(r, "--noise-factor", type=_finite, default=0.1, metavar="F",
          help="noise radius per unit pursuer-evader distance, in [0, 1)")  # fmt: skip
     _add(r, "--noise-draw", choices=NOISE_DRAWS, default="mixed", help="where in its ball the noise is drawn")
+    _add(r, "--noise-floor", type=_finite, default=0.0, metavar="F",
+         help="smallest noise radius: max(F, factor x distance)")  # fmt: skip
+    _add(r, "--capture-radius", type=_finite, default=5.0, metavar="R",
+         help="capture when a pursuer is within R of the evader")  # fmt: skip
+    _add(r, "--estimates", choices=ESTIMATES, default="shared",
+         help="shared filter, one per pursuer, or one per pursuer fusing its neighbours' data")  # fmt: skip
     _add(r, "--axis-range", type=_finite, nargs=2, default=(1.0, 5.0), metavar=("LO", "HI"),
          help="range of the initial estimate's semi-axes")  # fmt: skip
     _add(r, "--distance-range", type=_finite, nargs=2, default=(15.0, 30.0), metavar=("LO", "HI"),
@@ -139,7 +146,7 @@ def _choice_options(r: argparse.ArgumentParser) -> None:
     _add(r, "--evaders", nargs="*", type=_name_in(sorted(EVADERS), "evader"), default=list(PAPER_STRATEGIES),
          metavar="NAME", help="evader strategies to run; without names: list them and exit")  # fmt: skip
     who = r.add_mutually_exclusive_group()
-    _add(who, "--policies", nargs="*", type=_name_in(POLICIES, "policy"), default=list(POLICIES),
+    _add(who, "--policies", nargs="*", type=_name_in(POLICIES, "policy"), default=list(PUBLISHED_POLICIES),
          metavar="NAME", help="pursuer policies to run; without names: list them and exit")  # fmt: skip
     _add(who, "--no-baselines", action="store_true", help="run only area_min (same as --policies area_min)")
     _add(r, "--no-figures", action="store_true", help="write summary.json only")
@@ -178,7 +185,8 @@ def _listing(args: argparse.Namespace) -> str | None:
         lines = (f"{n:<14}{'(default)' if n in PAPER_STRATEGIES else ''}" for n in sorted(EVADERS))
         return "\n".join(line.rstrip() for line in lines)
     if args.policies == []:
-        return "\n".join(f"{n:<14}(default)" for n in POLICIES)
+        lines = (f"{n:<14}{'(default)' if n in PUBLISHED_POLICIES else ''}" for n in POLICIES)
+        return "\n".join(line.rstrip() for line in lines)
     return None
 
 

@@ -46,13 +46,18 @@ def settings(args: argparse.Namespace) -> tuple[ScenarioSpec, PursuitConfig]:
         n_pursuers=n_pursuers,
         distance_range=tuple(args.distance_range),
         axis_range=tuple(args.axis_range),
+        capture_radius=args.capture_radius,
     )
     config = PursuitConfig(
         max_steps=args.max_steps,
         substeps=args.substeps,
         fallback=args.fallback,
         filter=args.filter,
-        sensing=Sensing(factor=args.noise_factor, mode=args.sensing, draw=args.noise_draw),
+        capture_radius=args.capture_radius,
+        estimates=args.estimates,
+        sensing=Sensing(
+            factor=args.noise_factor, mode=args.sensing, draw=args.noise_draw, floor=args.noise_floor
+        ),
     )
     return spec, config
 

@@ -318,17 +318,31 @@ class AreaMinimizingPolicy(_SpeedPolicy):
             return step.solve(z, speeds, G, h)
 
 
-def make_policy(name: str, speed: float = 1.0, *, fallback: Policy | str = "point_voronoi") -> Policy:
+def make_policy(
+    name: str,
+    speed: float = 1.0,
+    *,
+    fallback: Policy | str = "point_voronoi",
+    capture_radius: float | None = None,
+) -> Policy:
     """A pursuer policy by name (:data:`pursuit._vocabulary.POLICIES`), as the loop uses it.
 
     ``area_min`` acts through ``fallback`` (a policy or a name; default
     move-to-centroid) where its cell is undefined or unbounded;
     ``point_voronoi`` falls back to pure pursuit where the Voronoi cell of
-    ``mu`` is unbounded; ``pure_pursuit`` is always defined.
+    ``mu`` is unbounded; ``pure_pursuit`` is always defined;
+    ``guarded_voronoi`` is :class:`pursuit.guarded.GuardedVoronoiPolicy`
+    (move-to-centroid projected onto the moves that do not grow the
+    uncertainty-aware area; ``capture_radius`` turns on its switch to the
+    paper's step while the estimate is large against it).
     """
     check_choice(name, POLICIES, "policy")
     if name == "area_min":
         return AreaMinimizingPolicy(speed, fallback=fallback)
     if name == "point_voronoi":
         return PointVoronoiPolicy(speed, on_unbounded=PurePursuitPolicy(speed))
+    if name == "guarded_voronoi":
+        from .guarded import GuardedVoronoiPolicy  # lazy: pursuit.guarded imports this module
+
+        return GuardedVoronoiPolicy(speed, capture_radius=capture_radius)
     return PurePursuitPolicy(speed)

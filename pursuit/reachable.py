@@ -13,7 +13,6 @@ passed through as keyword arguments.
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -21,46 +20,19 @@ import numpy as np
 
 from setmem import Ellipsoid
 
+from ._pursuers import COINCIDENT_RTOL, INSIDE_RTOL, check_distinct, checked_pursuers, inside_or_on
 from .cell2d import Cell2D
 from .cell3d import Cell3D
 from .cells import BoundaryMesh, BoundaryPiece, Cell, FluxMethod
-from .errors import InvalidConfigurationError, UnboundedCellError
+from .errors import UnboundedCellError
+from .prefilter import PREFILTER_MIN, prefilter
 
-__all__ = ["SafeReachableSet"]
+__all__ = ["COINCIDENT_RTOL", "INSIDE_RTOL", "SafeReachableSet"]
 
-#: A pursuer whose gauge ``sqrt((p-mu)^T Sigma^-1 (p-mu))`` is at most ``1 + INSIDE_RTOL``
-#: is inside or on the estimate: it imposes no constraint (for ``p`` in ``E``,
-#: ``dist(q, E) <= |q - p|`` for every ``q``) and owns no boundary.
-INSIDE_RTOL = 1e-9
-#: Pursuers closer than ``COINCIDENT_RTOL`` times the configuration's size coincide.
-COINCIDENT_RTOL = 1e-12
 #: Configurations whose size or centre lies outside ``[2^-SCALE_EXPONENT, 2^SCALE_EXPONENT]``
 #: are computed in a shifted frame scaled by a power of two (exact), so that no
 #: square over- or underflows; all others are computed as given.
 SCALE_EXPONENT = 64
-
-
-def _inside_or_on(estimate: Ellipsoid, P: np.ndarray) -> np.ndarray:
-    """Rows of ``P`` (m, d) inside or on ``estimate``: gauge^2 <= 1 + INSIDE_RTOL, shape (m,).
-
-    Works in the eigenbasis so that degenerate shapes are handled: a point
-    off the affine hull (beyond round-off) is outside.
-    """
-    w, V = estimate.eig  # cached on the estimate
-    Z = (P - estimate.center) @ V
-    if w[0] > 0:  # full rank (the common case): no affine hull to leave
-        return (Z * Z / w).sum(axis=1) <= 1.0 + INSIDE_RTOL
-    g = estimate.gauge(P)  # inf off the affine hull of a flat estimate
-    return g * g <= 1.0 + INSIDE_RTOL
-
-
-@functools.lru_cache(maxsize=64)
-def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Index arrays ``(i, j)`` of all pairs ``i < j < n``, in row-major order (read-only)."""
-    i, j = np.triu_indices(n, 1)
-    for a in (i, j):
-        a.flags.writeable = False
-    return i, j
 
 
 @dataclass(frozen=True)
@@ -157,7 +129,11 @@ class SafeReachableSet:
     ``inf`` and every flux raises :class:`UnboundedCellError`.  With every
     pursuer inside the estimate nothing bounds the set.  Configurations of
     extreme size (coordinates beyond ``2^+-64``) are computed in a shifted
-    frame scaled by a power of two, so no square over- or underflows.
+    frame scaled by a power of two, so no square over- or underflows.  In
+    2-D with more than ``PREFILTER_MIN`` pursuers outside the estimate, a
+    certified prefilter (:func:`pursuit.prefilter.prefilter`) drops those that
+    cannot own a piece before the exact computation: the cell is the same and
+    their flux is exactly zero.
 
     Examples
     --------
@@ -171,14 +147,17 @@ class SafeReachableSet:
     def __init__(self, estimate: Ellipsoid, pursuers: Any, **accuracy: Any) -> None:
         if not isinstance(estimate, Ellipsoid):
             raise TypeError(f"estimate must be a setmem.Ellipsoid, got {type(estimate).__name__}")
-        P = _checked_pursuers(estimate, pursuers)
+        P = checked_pursuers(estimate, pursuers)
         frame = _Frame.of(estimate, P)
         local = frame.estimate(estimate)
         P_local = frame.points_in(P)
-        inside = _inside_or_on(local, P_local)
+        inside = inside_or_on(local, P_local)
         inside.flags.writeable = False
         outside = np.flatnonzero(~inside)
-        _check_distinct(P_local[outside], outside, local)
+        check_distinct(P_local[outside], outside, local)
+        if estimate.dim == 2 and outside.size > PREFILTER_MIN:
+            # only the pursuers that can own a piece enter the exact computation (proof: pursuit.prefilter)
+            outside = outside[prefilter(local, P_local[outside])]
         self._estimate = estimate
         self._pursuers = P
         self._inside = inside
@@ -303,9 +282,9 @@ class SafeReachableSet:
         """Flux of one pursuer, shape (d,): integrates only its own boundary piece."""
         i = self._pursuer(i)
         cell = self._bounded_cell()
-        if self._inside[i]:
-            return np.zeros(self.dim)
         k = int(np.searchsorted(self._index, i))
+        if k == self._index.size or self._index[k] != i:  # inside E or filtered out: no piece, no flux
+            return np.zeros(self.dim)
         return np.asarray(self._frame.scaled(np.asarray(cell.flux_pursuer(k, method=method)), self.dim - 1))
 
     def neighbours(self, i: int) -> np.ndarray:
@@ -369,32 +348,3 @@ def _touching(cell: Cell) -> np.ndarray:
     e, own = edges[order], np.tile(m.owner, 3)[order]
     pairs = np.stack([own[:-1], own[1:]], 1)[np.all(e[1:] == e[:-1], axis=1)]
     return np.concatenate([pairs, pairs[:, ::-1]])
-
-
-def _checked_pursuers(estimate: Ellipsoid, pursuers: Any) -> np.ndarray:
-    """Pursuers as a read-only (N, d) float array; wrong shapes and non-finite entries named."""
-    d = estimate.dim
-    if d not in (2, 3):
-        raise ValueError(f"the estimate must be 2-D or 3-D, got dimension {d}")
-    P = np.array(pursuers, dtype=float)
-    if P.ndim != 2 or P.shape[1] != d:
-        raise ValueError(f"pursuers must be an (N, {d}) array to match the estimate, got shape {P.shape}")
-    if P.shape[0] < 1:
-        raise ValueError("at least one pursuer is required")
-    if not np.isfinite(P).all():
-        bad = ~np.all(np.isfinite(P), axis=1)
-        raise ValueError(f"pursuer {int(np.argmax(bad))} has NaN or infinite coordinates")
-    P.flags.writeable = False
-    return P
-
-
-def _check_distinct(P: np.ndarray, index: np.ndarray, estimate: Ellipsoid) -> None:
-    """Raise if two of the pursuers ``P`` (the original ``index``) coincide."""
-    if P.shape[0] < 2:
-        return
-    size = float(np.abs(P - estimate.center).max()) + float(np.sqrt(max(estimate.eig[0][-1], 0.0)))
-    i, j = _pairs(P.shape[0])  # the N (N - 1) / 2 pairwise distances, vectorised
-    gap = np.sqrt(((P[i] - P[j]) ** 2).sum(axis=1))
-    if gap.min() <= COINCIDENT_RTOL * size:
-        k = int(np.argmin(gap))  # the first closest pair, as (i, j) with i < j
-        raise InvalidConfigurationError(f"pursuers {int(index[i[k]])} and {int(index[j[k]])} coincide")

@@ -23,13 +23,21 @@ if TYPE_CHECKING:
 __all__ = ["BatchSummary", "summarize"]
 
 
+def _violations(e: EpisodeResult) -> int:
+    """Records with the truth outside an estimate: every pursuer's own, if they keep one each."""
+    per_pursuer = e.meta.get("estimate_violations")
+    return int(sum(per_pursuer)) if per_pursuer is not None else int(e.containment_violations)
+
+
 def summarize(episodes: Sequence[EpisodeResult]) -> dict[str, Any]:
     """Aggregate statistics of a list of episodes (one ``summary.json`` block).
 
     Keys: ``episodes``, ``captured``, ``capture_rate`` (captured / episodes),
     ``median_capture_time`` (over the captured ones; None if none),
     ``timeouts``, ``containment_violations`` (records with the truth outside
-    the estimate, summed), ``max_area_increase_between_updates`` (the largest
+    the estimate, summed; with per-pursuer estimates, the records with the
+    truth outside each pursuer's own estimate, summed over the pursuers),
+    ``max_area_increase_between_updates`` (the largest
     finite-or-inf relative growth of ``A_E`` from one move; None if none is
     defined) and ``fallback_fraction`` (share of all records whose move came
     from the fallback).
@@ -43,7 +51,7 @@ def summarize(episodes: Sequence[EpisodeResult]) -> dict[str, Any]:
         "capture_rate": len(times) / n if n else float("nan"),
         "median_capture_time": statistics.median(times) if times else None,
         "timeouts": n - len(times),
-        "containment_violations": int(sum(e.containment_violations for e in episodes)),
+        "containment_violations": int(sum(_violations(e) for e in episodes)),
         "max_area_increase_between_updates": max(incs) if incs else None,
         # share of pursuer decisions taken by the fallback (cell undefined or unbounded)
         "fallback_fraction": float(np.mean(np.concatenate([e.fallback for e in episodes]))) if n else None,

@@ -138,7 +138,9 @@ class PursuitConfig:
     def make_policy(self) -> Policy:
         """The pursuers' policy: made by name (with the fallback), or the policy object."""
         if isinstance(self.policy, str):
-            return make_policy(self.policy, self.pursuer_speed, fallback=self.fallback)
+            return make_policy(
+                self.policy, self.pursuer_speed, fallback=self.fallback, capture_radius=self.capture_radius
+            )
         return self.policy
 
     def to_dict(self) -> dict[str, Any]:
@@ -332,6 +334,7 @@ class EpisodeStepper:
             "strategy": strategy,
             "policy": label_of(cfg.policy),
             "filter": label_of(cfg.filter),
+            "capture_radius": cfg.capture_radius,  # the figures draw it
         }
         if isinstance(self.filter, PursuerEstimates):  # per-pursuer containment, see pursuit.estimates
             labels["estimates"] = cfg.estimates

@@ -370,7 +370,7 @@ def test_plot_delegates_to_plot_batch(batch, monkeypatch):
     monkeypatch.setattr(
         pursuit.plot, "plot_batch", lambda b, ax=None, **kw: calls.append((b, ax, kw)) or "axes"
     )
-    assert batch.plot(ax="A", bins=3) == "axes" and calls == [(batch, "A", {"bins": 3})]
+    assert batch.plot(ax="A") == "axes" and calls == [(batch, "A", {})]
 
 
 @pytest.mark.slow  # ~3 s of matplotlib; the delegation itself is tested above

@@ -1,0 +1,88 @@
+"""Checks on the pursuers given to a cell: shapes, finiteness, inside the estimate, coincidence."""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from setmem import Ellipsoid
+
+from .errors import InvalidConfigurationError
+
+__all__ = ["COINCIDENT_RTOL", "INSIDE_RTOL", "check_distinct", "checked_pursuers", "inside_or_on"]
+
+#: A pursuer whose gauge ``sqrt((p-mu)^T Sigma^-1 (p-mu))`` is at most ``1 + INSIDE_RTOL``
+#: is inside or on the estimate: it imposes no constraint (for ``p`` in ``E``,
+#: ``dist(q, E) <= |q - p|`` for every ``q``) and owns no boundary.
+INSIDE_RTOL = 1e-9
+#: Pursuers closer than ``COINCIDENT_RTOL`` times the configuration's size coincide.
+COINCIDENT_RTOL = 1e-12
+#: Up to this many pursuers the coincidence check compares all pairs; above, a k-d tree's candidates.
+DISTINCT_PAIRS_MAX = 64
+
+
+def inside_or_on(estimate: Ellipsoid, P: np.ndarray) -> np.ndarray:
+    """Rows of ``P`` (m, d) inside or on ``estimate``: gauge^2 <= 1 + INSIDE_RTOL, shape (m,).
+
+    Works in the eigenbasis so that degenerate shapes are handled: a point
+    off the affine hull (beyond round-off) is outside.
+    """
+    w, V = estimate.eig  # cached on the estimate
+    Z = (P - estimate.center) @ V
+    if w[0] > 0:  # full rank (the common case): no affine hull to leave
+        return (Z * Z / w).sum(axis=1) <= 1.0 + INSIDE_RTOL
+    g = estimate.gauge(P)  # inf off the affine hull of a flat estimate
+    return g * g <= 1.0 + INSIDE_RTOL
+
+
+@functools.lru_cache(maxsize=64)
+def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Index arrays ``(i, j)`` of all pairs ``i < j < n``, in row-major order (read-only)."""
+    i, j = np.triu_indices(n, 1)
+    for a in (i, j):
+        a.flags.writeable = False
+    return i, j
+
+
+def checked_pursuers(estimate: Ellipsoid, pursuers: Any) -> np.ndarray:
+    """Pursuers as a read-only (N, d) float array; wrong shapes and non-finite entries named."""
+    d = estimate.dim
+    if d not in (2, 3):
+        raise ValueError(f"the estimate must be 2-D or 3-D, got dimension {d}")
+    P = np.array(pursuers, dtype=float)
+    if P.ndim != 2 or P.shape[1] != d:
+        raise ValueError(f"pursuers must be an (N, {d}) array to match the estimate, got shape {P.shape}")
+    if P.shape[0] < 1:
+        raise ValueError("at least one pursuer is required")
+    if not np.isfinite(P).all():
+        bad = ~np.all(np.isfinite(P), axis=1)
+        raise ValueError(f"pursuer {int(np.argmax(bad))} has NaN or infinite coordinates")
+    P.flags.writeable = False
+    return P
+
+
+def check_distinct(P: np.ndarray, index: np.ndarray, estimate: Ellipsoid) -> None:
+    """Raise if two of the pursuers ``P`` (the original ``index``) coincide.
+
+    Up to :data:`DISTINCT_PAIRS_MAX` pursuers all ``N (N - 1) / 2`` distances
+    are compared; above, a k-d tree lists the candidate pairs (those within
+    twice the tolerance) in ``O(N log N)``, with the same first-pair message.
+    """
+    if P.shape[0] < 2:
+        return
+    size = float(np.abs(P - estimate.center).max()) + float(np.sqrt(max(estimate.eig[0][-1], 0.0)))
+    if P.shape[0] <= DISTINCT_PAIRS_MAX:
+        i, j = _pairs(P.shape[0])  # the pairwise distances, vectorised
+    else:
+        ij = cKDTree(P).query_pairs(2.0 * COINCIDENT_RTOL * size, output_type="ndarray")
+        if ij.shape[0] == 0:
+            return
+        ij = ij[np.lexsort((ij[:, 1], ij[:, 0]))]  # row-major, as _pairs
+        i, j = ij[:, 0], ij[:, 1]
+    gap = np.sqrt(((P[i] - P[j]) ** 2).sum(axis=1))
+    if gap.min() <= COINCIDENT_RTOL * size:
+        k = int(np.argmin(gap))  # the first closest pair, as (i, j) with i < j
+        raise InvalidConfigurationError(f"pursuers {int(index[i[k]])} and {int(index[j[k]])} coincide")
