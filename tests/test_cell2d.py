@@ -641,3 +641,33 @@ def test_precise_ray_denominators_match_50_digits(rank):
                     mp.mpf(P[0, 1]) - mp.mpf(float(a[k].imag))
                 ) * ny
             assert abs(got[k] - float(ref)) <= 1e-30 + 1e-14 * abs(float(ref))
+
+
+def test_green_integrand_splits_into_its_rest_and_an_exact_derivative():
+    # pursuit.cell2d.polepieces: (q - mu) x q' = green_without_b + B', B = r (a - mu) x n,
+    # checked against a central finite difference of B (the nodes carry an analytic q')
+    from pursuit.cell2d.polepieces import green_without_b
+    from pursuit.cell2d.quadrature import Subintervals, eval_nodes
+
+    rng = np.random.default_rng(31)
+    _, _, S = random_bounded_config(rng, n_pursuers=4)
+    rays = S.cell._rays
+    T = rng.uniform(0.0, rays.boundary.period, 40)
+    owner = rng.integers(0, 4, 40)
+    h = 1e-5
+
+    def at(t):
+        return eval_nodes(rays, Subintervals(t, np.zeros(t.size), owner, np.zeros(t.size, bool)), 1)
+
+    nd, lo, hi = at(T), at(T - h), at(T + h)
+    ok = (nd.D > 0.05) & (lo.D > 0.05) & (hi.D > 0.05)  # away from the poles of r
+    mu = rays.boundary.mu
+
+    def B(x):
+        return x.r * (np.conj(x.a - mu) * x.n).imag
+
+    dB = (B(hi) - B(lo)) / (2 * h)
+    rest = green_without_b(nd.a, nd.da, nd.n, nd.dn, nd.r, mu)
+    scale = np.abs(nd.green[ok]).max()
+    assert ok.sum() >= 10
+    np.testing.assert_allclose(rest[ok] + dB[ok], nd.green[ok], atol=1e-7 * scale)

@@ -361,6 +361,20 @@ def test_near_pursuer_flux_at_tiny_distances(delta, ratio, where):
     assert flux_err <= FLUX_RTOL
 
 
+# the near pursuer's flux integrand (~1/D) is unresolved in float T there: the flux check warns
+@pytest.mark.filterwarnings("ignore::pursuit.errors.QuadratureWarning")
+def test_piece_ending_next_to_a_pole_of_its_ray_length():
+    # issue 8, the last family: the near pursuer's piece at a thin end stops ~5e-12 (in T, whose ulp
+    # is 4e-16) before the pole of its ray length, where Green's r' term lost 1e-6 of the area
+    rng = np.random.default_rng([8, 7, 3])
+    J, P = hard_config(rng, 1e-7, 1e-8, int(rng.integers(4, 9)), "end")
+    J.delta = 1e-8
+    area_err, _, cell = judge_errors(J, P, flux=False)
+    assert cell._green_fix != 0.0  # the pole-piece path is taken
+    assert area_err <= 1e-8
+    assert abs(cell.measure - cell.area_by_rays) <= 1e-8 * cell.measure
+
+
 @pytest.mark.parametrize("ratio", [1e-3, 1e-7])
 def test_flat_side_pursuer_of_thin_estimate_is_kept(ratio):
     # issue 8, item 9: a pursuer 0.2 off the flat side of a thin estimate was dropped
@@ -400,10 +414,11 @@ def test_closest_parameters_are_the_kappa_maxima():
 
 
 #: Families still above AREA_RTOL (or with a missed owner) against the judge: open in issue 8.
-#: Strict, so a fix shows up as an unexpected pass.  (The 13 others of the last session were the
-#: judge's float arithmetic, the closed-form minor axis, cancelling ray denominators near thin ends
-#: and breakpoints stopped at the scan's scale; see pursuit.cell2d.gaps and converged_step.)
-OPEN_FAMILIES = {(1e-8, 1e-7, "end")}
+#: Strict, so a fix shows up as an unexpected pass.  (The 14 fixed were the judge's float
+#: arithmetic, the closed-form minor axis, cancelling ray denominators near thin ends, breakpoints
+#: stopped at the scan's scale and Green's r' term next to a pole; see pursuit.cell2d.gaps,
+#: converged_step and pursuit.cell2d.polepieces.)
+OPEN_FAMILIES: set[tuple[float, float, str]] = set()
 SWEEP = [
     pytest.param(
         delta, ratio, where,

@@ -26,6 +26,9 @@ the work is split by idea, each module documenting its own mathematics:
   (graded towards a nearby pole of the owner's ray length), adaptive
   halving, and the fused first pass that shares the Newton step's
   evaluation with the nodes (a typical cell costs two boundary evaluations);
+* :mod:`~pursuit.cell2d.polepieces`: the pieces that end next to a pole
+  of their owner's ray length (graded cuts; Green's ``r'`` term integrated
+  exactly, with the closing radial segments at their breakpoints);
 * :mod:`~pursuit.cell2d.integrands`: area (Green's theorem) and the
   explicit and implicit area fluxes (paper eqs. 6, 8) over those nodes;
 * :mod:`~pursuit.cell2d.cell`: :class:`Cell2D`, composing the above.

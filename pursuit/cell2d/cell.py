@@ -13,6 +13,7 @@ from ..errors import UnboundedCellError
 from .boundary import boundary_of
 from .integrands import center_flux_explicit, center_flux_implicit, flux_terms, green_area, ray_strip_area
 from .ownership import Arcs, Brackets, brackets, certify, exact_arcs
+from .polepieces import closing_terms
 from .quadrature import GAUSS_NODES, MIN_SUBINTERVALS, Nodes, Poles, fused_nodes, initial_nodes, refined
 from .rays import Rays
 from .search import complete_samples, count_changes, sample_brackets, sorted_samples
@@ -95,6 +96,7 @@ class Cell2D:
         self._brackets_cache: Brackets | None = None
         self._arcs: Arcs | None = None
         self._nodes: Nodes | None = None
+        self._green_fix = 0.0
         self._terms: dict[str, np.ndarray] = {}
 
     # ------------------------------------------------------------------
@@ -115,10 +117,15 @@ class Cell2D:
 
     @property
     def measure(self) -> float:
-        """Area by Green's theorem, ``1/2 \\oint (q - mu) x q' dT``; ``inf`` if unbounded."""
+        """Area by Green's theorem, ``1/2 \\oint (q - mu) x q' dT``; ``inf`` if unbounded.
+
+        On a piece ending next to a pole of its owner's ray length, the
+        derivative part of the integrand is integrated exactly
+        (:mod:`pursuit.cell2d.polepieces`).
+        """
         if not self._bounded:
             return math.inf
-        return green_area(self._quadrature())
+        return green_area(self._quadrature()) + self._green_fix
 
     @property
     def area_by_rays(self) -> float:
@@ -196,6 +203,8 @@ class Cell2D:
             if start is None:
                 start = initial_nodes(self._rays, self.arcs, self._gauss, self._subintervals, self._poles)
             self._nodes = refined(self._rays, start, self._gauss)
+            if start.pole.any():  # the exact B terms of the pole pieces (pursuit.cell2d.polepieces)
+                self._green_fix = closing_terms(self._rays, start.arcs, start.pole)
         return self._nodes
 
     def _flux_terms(self, method: FluxMethod) -> np.ndarray:

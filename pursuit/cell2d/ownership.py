@@ -42,6 +42,7 @@ __all__ = [
     "converged_step",
     "exact_arcs",
     "no_sliver",
+    "quiet_ratio",
 ]
 
 #: Parameter values of the ownership scan (a piece shorter than the spacing,
@@ -137,10 +138,21 @@ def certify(
     Kc[rows, own] = -np.inf  # a pursuer never bounds its own limiting ray
     # one Newton step puts the poles on the zeros of the kappa evaluated (its D may be the
     # exact one of pursuit.cell2d.gaps, whose zeros the closed form misses by its rounding)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        step = K[rows, own] / dK[rows, own]
+    step = quiet_ratio(K[rows, own], dK[rows, own])
     poles = np.where(np.abs(step) <= POLE_STEP_MAX * bnd.period, Tv - step, Tv)  # NaN fails
     return bool(Kc.max(axis=1).min() > BOUNDED_RTOL / scale), scan, (T, K, dK), (poles, own)
+
+
+def quiet_ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
+    """``num / den`` elementwise, ``inf`` or NaN where ``den = 0``, without a warning.
+
+    The callers treat those as failed tests.  The ``errstate`` context is
+    entered only when some ``den`` is zero: it costs more than the division.
+    """
+    if (den != 0.0).all():
+        return num / den
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return num / den
 
 
 def brackets(scan: Scan, period: float) -> Brackets:

@@ -15,7 +15,9 @@ two boundary evaluations (the certificate's scan and this one).
 At every node the geometry of the cell boundary is evaluated once
 (:class:`Nodes`): ``q = a + r n`` with ``r = |d|^2 / (2 D)``, ``d = p - a``,
 ``D = d^T n``, its derivative ``q' = a' + r' n + r n'`` with
-``r' = (-d^T a' - r D') / D``, and the Green integrand ``(q - mu) x q'``.
+``r' = (-d^T a' - r D') / D``, and the Green integrand ``(q - mu) x q'``
+(on a piece graded towards a pole, that integrand without its exact
+derivative part, :mod:`pursuit.cell2d.polepieces`).
 """
 
 from __future__ import annotations
@@ -32,7 +34,8 @@ import numpy as np
 
 from ..errors import QuadratureWarning
 from .boundary import Frames
-from .ownership import Arcs, Brackets, assemble_arcs, converged_step, no_sliver
+from .ownership import Arcs, Brackets, assemble_arcs, converged_step, no_sliver, quiet_ratio
+from .polepieces import graded_cuts, green_without_b
 from .rays import Rays
 
 __all__ = [
@@ -62,6 +65,9 @@ FUSED_WIDTH_RTOL = 1e-5
 #: Where some ray denominator is below this times the scale (a pursuer close to E), the flux
 #: integrand is checked by the adaptive halving too.
 FLUX_CHECK_RTOL = 1e-3
+#: A pole piece's sub-interval is tested on Green's whole integrand too if wider than this many
+#: ulps of ``T`` (narrower, its ``r'`` term is rounding noise: :mod:`pursuit.cell2d.polepieces`).
+GREEN_RESOLUTION = 2.0**20
 #: A piece ending closer than this fraction of its width to a pole of its owner's ray length is graded.
 POLE_GAP = 0.25
 #: ... and closer than this fraction of the period (ordinary pieces are left as they are).
@@ -95,7 +101,8 @@ class Nodes(NamedTuple):
     ``W`` weights (parameter units), ``owner`` the pursuer owning each node,
     ``a, da, n, dn`` the frames of E (complex), ``p`` the owner's position,
     ``D = (p - a)^T n``, ``r`` the ray length, ``q``, ``dq`` the boundary
-    point and ``dq/dT`` (complex), ``green = (q - mu) x q'``.
+    point and ``dq/dT`` (complex), ``green = (q - mu) x q'`` (on a pole
+    piece without its derivative part ``B'``, :mod:`pursuit.cell2d.polepieces`).
     """
 
     W: np.ndarray
@@ -120,48 +127,58 @@ class Poles(NamedTuple):
 
 
 class Subintervals(NamedTuple):
-    """Sub-intervals ``[lo, lo + width]`` of the pieces and their owners, (S,) each."""
+    """Sub-intervals ``[lo, lo + width]`` of the pieces, their owners, whether on a pole piece: (S,) each."""
 
     lo: np.ndarray
     width: np.ndarray
     owner: np.ndarray
+    pole: np.ndarray
 
 
 class Start(NamedTuple):
     """First quadrature pass: its nodes, of which the first ``n_gauss`` are Gauss nodes of ``sub``.
 
-    ``arcs`` are the pieces the nodes were laid out on.
+    ``arcs`` are the pieces the nodes were laid out on, ``pole`` (K,) marks
+    the pole pieces among them (:mod:`pursuit.cell2d.polepieces`).
     """
 
     nodes: Nodes
     n_gauss: int
     sub: Subintervals
     arcs: Arcs
+    pole: np.ndarray
 
 
-def split_arcs(arcs: Arcs, period: float, subintervals: int, poles: Poles | None = None) -> Subintervals:
-    """Split the pieces into sub-intervals of at most ``period / subintervals``.
+def split_arcs(
+    arcs: Arcs, period: float, subintervals: int, poles: Poles | None = None
+) -> tuple[Subintervals, np.ndarray]:
+    """Split the pieces into sub-intervals of at most ``period / subintervals``; and the pole pieces (K,).
 
     A piece ending closer than ``POLE_GAP`` times its width (and than
     ``POLE_ATOL`` times the period) to a pole of its owner's ray length (a
-    validity endpoint, ``D = 0``, ``poles``) is graded geometrically
-    towards it (:func:`_graded_cuts`).  Plain Python: a few pieces, a dozen
-    or two sub-intervals.
+    validity endpoint, ``D = 0``, ``poles``) is a pole piece, graded
+    geometrically towards the pole (:func:`~pursuit.cell2d.polepieces.graded_cuts`).
+    Plain Python: a few pieces, a dozen or two sub-intervals.
     """
     hmax = period / subintervals
     sub_lo: list[float] = []
     width: list[float] = []
     sub_owner: list[int] = []
+    sub_pole: list[bool] = []
     gaps = _pole_gaps(arcs, period, poles)
+    pole = [False] * arcs.lo.size
     for k, (start, stop, o) in enumerate(zip(arcs.lo.tolist(), arcs.hi.tolist(), arcs.owner.tolist())):
-        cuts = [start, stop] if gaps is None else _graded_cuts(start, stop, *gaps[k])
+        cuts = [start, stop] if gaps is None else graded_cuts(start, stop, *gaps[k])
+        pole[k] = len(cuts) > 2
         for a, b in itertools.pairwise(cuts):
             m = max(math.ceil((b - a) / hmax), 1)
             w = (b - a) / m
             sub_lo += [a + j * w for j in range(m)]
             width += [w] * m
             sub_owner += [o] * m
-    return Subintervals(np.array(sub_lo), np.array(width), np.array(sub_owner, dtype=int))
+            sub_pole += [pole[k]] * m
+    sub = Subintervals(np.array(sub_lo), np.array(width), np.array(sub_owner, dtype=int), np.array(sub_pole))
+    return sub, np.array(pole, dtype=bool)
 
 
 def _pole_gaps(arcs: Arcs, period: float, poles: Poles | None) -> list[tuple[float, float]] | None:
@@ -180,28 +197,6 @@ def _pole_gaps(arcs: Arcs, period: float, poles: Poles | None) -> list[tuple[flo
     after = np.where(after < near, after, np.inf).min(axis=0)
     before = np.where(before < near, before, np.inf).min(axis=0)
     return list(zip(before.tolist(), after.tolist()))
-
-
-def _graded_cuts(start: float, stop: float, before: float, after: float) -> list[float]:
-    """Cuts of ``[start, stop]`` at distances ``gap * 2^k`` from a pole ``gap`` beyond an end.
-
-    Each graded sub-interval is as wide as its distance to the pole, so the
-    Gauss rule converges at a fixed rate however close the pole is.
-    """
-    w = stop - start
-    left, right = [start], [stop]
-    if 0.0 < after < math.inf:
-        d = 2.0 * after
-        while d < 0.5 * w:
-            right.append(stop + after - d)
-            d *= 2.0
-    if 0.0 < before < math.inf:
-        d = 2.0 * before
-        lim = right[-1] - start
-        while d < 0.5 * lim:
-            left.append(start - before + d)
-            d *= 2.0
-    return left + right[::-1]
 
 
 def eval_nodes(
@@ -236,14 +231,17 @@ def eval_nodes(
     q = a + r * n
     dq = da + dr * n + r * dn
     green = (np.conj(q - rays.boundary.mu) * dq).imag
+    if sub.pole.any():
+        at = np.flatnonzero(sub.pole.repeat(gauss))
+        green[at] = green_without_b(a[at], da[at], n[at], dn[at], r[at], rays.boundary.mu)
     return Nodes(W, owner, a, da, n, dn, p, D, r, q, dq, green)
 
 
 def initial_nodes(rays: Rays, arcs: Arcs, gauss: int, subintervals: int, poles: Poles | None = None) -> Start:
     """Gauss nodes on the given pieces (no correction nodes)."""
-    sub = split_arcs(arcs, rays.boundary.period, subintervals, poles)
+    sub, pole = split_arcs(arcs, rays.boundary.period, subintervals, poles)
     nodes = eval_nodes(rays, sub, gauss)
-    return Start(nodes, nodes.W.size, sub, arcs)
+    return Start(nodes, nodes.W.size, sub, arcs, pole)
 
 
 def fused_nodes(
@@ -275,7 +273,9 @@ def fused_nodes(
     if not bnd.smooth or lo.size == 0:
         return None
     arcs0 = assemble_arcs(x0, ob, owner0, bnd.period, bnd.junctions)
-    sub = split_arcs(arcs0, bnd.period, subintervals, poles)
+    sub, pole = split_arcs(arcs0, bnd.period, subintervals, poles)
+    if pole.any():  # the first-order correction would need the pole pieces' B terms
+        return None
     nd = eval_nodes(rays, sub, gauss, extra_T=np.concatenate([x0, x0]), extra_owner=np.concatenate([oa, ob]))
     nb = x0.size
     M = nd.W.size - 2 * nb
@@ -283,8 +283,7 @@ def fused_nodes(
     at_x0 = slice(M, M + nb)
     Kx, dKx = rays.kappa_slope_at(Frames(nd.a[at_x0], nd.da[at_x0], nd.n[at_x0], nd.dn[at_x0]))
     idx = np.arange(nb)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        delta = -(Kx[idx, oa] - Kx[idx, ob]) / (dKx[idx, oa] - dKx[idx, ob])
+    delta = -quiet_ratio(Kx[idx, oa] - Kx[idx, ob], dKx[idx, oa] - dKx[idx, ob])
     x1 = x0 + delta
     ok = bool(
         converged_step(np.abs(delta), bnd, Kx[idx, oa], dKx[idx, oa], Kx[idx, ob], dKx[idx, ob]).all()
@@ -300,7 +299,7 @@ def fused_nodes(
         return None
     nd.W[M : M + nb] = delta
     nd.W[M + nb :] = -delta
-    return Start(nd, M, sub, arcs)
+    return Start(nd, M, sub, arcs, pole)
 
 
 def _needs_halving(green: np.ndarray, gauss: int, thresh: float) -> np.ndarray:
@@ -330,7 +329,7 @@ def refined(rays: Rays, start: Start, gauss: int) -> Nodes:
     unbounded cells without cost in the common case.  Issues a
     :class:`pursuit.errors.QuadratureWarning` if that is not enough.
     """
-    todo, n_gauss, (sub_lo, width, sub_owner), _ = start
+    todo, n_gauss, (sub_lo, width, sub_owner, sub_pole), _, _ = start
     done = []
     period = rays.boundary.period
     # (tail error of a sub-interval) > QUAD_RTOL * area * width / period
@@ -343,6 +342,10 @@ def refined(rays: Rays, start: Start, gauss: int) -> Nodes:
         fthresh = QUAD_RTOL * float(np.abs(F).max()) / period
     for level in range(_MAX_REFINE + 1):
         bad = _needs_halving(todo.green[:n_gauss], gauss, thresh)
+        if sub_pole.any():  # and Green's whole integrand where it is more than rounding noise
+            whole = (np.conj(todo.q[:n_gauss] - rays.boundary.mu) * todo.dq[:n_gauss]).imag
+            wide = width > GREEN_RESOLUTION * np.spacing(np.abs(sub_lo) + width)
+            bad |= sub_pole & wide & _needs_halving(whole, gauss, thresh)
         if near:
             fx = flux_density(todo)[:n_gauss]
             bad |= _needs_halving(fx.real, gauss, fthresh) | _needs_halving(fx.imag, gauss, fthresh)
@@ -362,7 +365,8 @@ def refined(rays: Rays, start: Start, gauss: int) -> Nodes:
         sub_lo = np.concatenate([sub_lo[bad], sub_lo[bad] + half])
         width = np.concatenate([half, half])
         sub_owner = np.concatenate([sub_owner[bad], sub_owner[bad]])
-        todo = eval_nodes(rays, Subintervals(sub_lo, width, sub_owner), gauss)
+        sub_pole = np.concatenate([sub_pole[bad], sub_pole[bad]])
+        todo = eval_nodes(rays, Subintervals(sub_lo, width, sub_owner, sub_pole), gauss)
         n_gauss = todo.W.size
     return done[0] if len(done) == 1 else Nodes(*(np.concatenate(col) for col in zip(*done)))
 
