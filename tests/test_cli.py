@@ -26,7 +26,7 @@ import pytest
 import pursuit
 import setmem
 from pursuit import cli_run
-from pursuit._vocabulary import POLICIES
+from pursuit._vocabulary import POLICIES, PUBLISHED_POLICIES
 from pursuit.batch import BatchInterrupted, run_batch
 from pursuit.cli import main
 from pursuit.evaders import EVADERS
@@ -117,7 +117,7 @@ def test_summary_json_is_strict(reproduced):
     assert cfg["max_steps"] == 40 and cfg["seed"] == 0 and cfg["scenarios"] == 2
     assert cfg["filter"] == "volume" and cfg["capture_radius"] == 5.0 and cfg["dt"] == 1.0
     assert cfg["strategies"] == ["area_max", "largest_gap", "random_walk"]
-    assert cfg["policies"] == list(POLICIES)
+    assert cfg["policies"] == list(PUBLISHED_POLICIES)
     assert cfg["scenario_spec"]["axis_range"] == [1.0, 5.0]
     assert s["options"]["seed"] == 0 and s["options"]["out"] == str(out)
 
