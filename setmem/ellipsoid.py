@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import special, stats
+from scipy import special
 
 from . import projection, sampling
 from ._tolerances import off_hull, rank_tolerance
@@ -120,16 +120,14 @@ class Ellipsoid:
         c = as_vector(center, "center")
         r = finite_nonnegative(radius, "radius")
         if (r > 0.0 and r * r < np.finfo(float).tiny) or not math.isfinite(r * r):
-            raise ValueError(
-                f"radius {radius!r} cannot be stored: its square (the shape) under- or overflows"
-            )
-        return cls(c, (r * r) * np.eye(c.shape[0]))
+            raise ValueError(f"radius {radius!r} cannot be stored: its square (the shape) under/overflows")
+        Q = (r * r) * np.eye(c.shape[0])  # PSD: unvalidated, but symmetrised as validated (same bits)
+        return cls._trusted(c, 0.5 * Q + 0.5 * Q.T, symmetric=True) if c.size else cls(c, Q)
 
     @classmethod
     def point(cls, center: ArrayLike) -> Ellipsoid:
         """The degenerate ellipsoid ``{center}``."""
-        c = as_vector(center, "center")
-        return cls(c, np.zeros((c.shape[0], c.shape[0])))
+        return cls.ball(center, 0.0)  # the shape 0 I = 0, its eig computed when asked
 
     @classmethod
     def from_gaussian(cls, mean: ArrayLike, cov: ArrayLike, probability: float) -> Ellipsoid:
@@ -144,6 +142,8 @@ class Ellipsoid:
             raise ValueError(f"probability must lie strictly between 0 and 1, got {probability!r}")
         m = as_vector(mean, "mean")
         E = cls(m, cov)  # validates cov
+        from scipy import stats  # imported here: it costs ~0.5 s at every start
+
         return cls._trusted(E.center, stats.chi2.ppf(p, m.shape[0]) * E.shape)
 
     # ------------------------------------------------------------------

@@ -215,6 +215,17 @@ def _dynamics(
     return Am, as_matrix(B, n, disturbance.dim, "B")
 
 
+def _image(E: Ellipsoid, identity: bool, M: FloatArray) -> Ellipsoid:
+    """``E.affine(M)``, bit for bit; for ``M = I`` without the products.
+
+    ``I c = c`` and ``I Q I^T = Q`` exactly in floating point (each entry is ``1 q`` plus signed
+    zeros) except that a ``-0.0`` entry may turn ``+0.0``: such data take the products.
+    """
+    if identity and not any(np.any((X == 0) & np.signbit(X)) for X in (E.center, E.shape)):
+        return Ellipsoid._trusted(E.center, E.shape)  # a copy, symmetrised as affine's result is
+    return E.affine(M)
+
+
 def predict(
     E: Ellipsoid,
     disturbance: Ellipsoid,
@@ -238,7 +249,7 @@ def predict(
     check_method(method, METHODS)
     _check_ellipsoids([E], "E")
     Am, Bm = _dynamics(E, disturbance, A, B)
-    AE, BW = E.affine(Am), disturbance.affine(Bm)
+    AE, BW = _image(E, A is None, Am), _image(disturbance, B is None, Bm)
     if not (np.any(AE.shape) and np.any(BW.shape)):
         # a point estimate or a point disturbance: A c + B W is exact but for rounding, which the
         # guard covers (the centre from its terms |A||c|, |B||c_W|, the shape from its trace)
