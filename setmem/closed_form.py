@@ -30,7 +30,7 @@ scans).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -149,7 +149,10 @@ class _Pencil:
 
     With ``x_j = 1 + lambda (gam_j - 1)`` the family member for ``lambda`` has
     centre ``-lambda sg_j / x_j``, shape ``k diag(1/x)`` and
-    ``k = 1 - lambda h_perp2 - lambda (1 - lambda) sum_j g2_j / x_j``.
+    ``k = 1 - lambda h_perp2 - lambda (1 - lambda) sum_j g2_j / x_j``.  ``x`` is
+    evaluated as ``1 + lambda gm1`` (``gm1`` rounded: absolute error ``eps``) unless
+    ``accurate``, then as ``(1 - lambda) + lambda gam``: two non-negative terms, so
+    relative error ``2 eps`` even where ``x_j`` is tiny (``lambda -> 1``, ``gam_j << eps``).
     """
 
     r: int
@@ -159,6 +162,9 @@ class _Pencil:
     h_perp2: float
     M: FloatArray  # x = c + M u'
     lam_hi: float
+    gam: FloatArray
+    rows: int  # of the constraint
+    accurate: bool = False
 
     @classmethod
     def of(cls, L: FloatArray, cu: Constraint) -> _Pencil:
@@ -177,15 +183,31 @@ class _Pencil:
         # gam_j - 1 rounds to -1 (gam_j < eps / 2): stay just inside lambda < 1 then (x_j = 0 at 1)
         lam_hi = 1.0 if float(np.min(gam - 1.0)) > -1.0 else 1.0 - STRIP_LAMBDA_GAP
         h_perp2 = float(g_all[p:] @ g_all[p:])
-        return cls(r, gam - 1.0, g**2, sg, h_perp2, L @ Vt.T, lam_hi)
+        return cls(r, gam - 1.0, g**2, sg, h_perp2, L @ Vt.T, lam_hi, gam, cu.H.shape[0])
+
+    def slab_misses_ball(self) -> bool:
+        """A one-row constraint ``|a^T u + h| <= 1`` misses the unit ball beyond rounding: ``|h| - |a| > 1``.
+
+        (``min_{|u| <= 1} |a^T u + h| = max(|h| - |a|, 0)``; here ``|a|^2 = gam_1``, ``h^2 = g2_1``.)
+        Exact where ``k``'s negative dip near ``lambda = 1`` is too narrow for the grid.
+        """
+        if self.rows != 1 or self.r == 0:
+            return False
+        h, a = float(np.sqrt(self.g2[0])), float(np.sqrt(self.gam[0]))
+        return h - a - 1.0 > 4.0 * EPS * (h + a + 1.0)
+
+    def x(self, lams: FloatArray) -> FloatArray:
+        """``x_j = 1 + lambda (gam_j - 1)`` for each ``lambda`` of ``lams`` (shape ``(m,)``): ``(m, r)``."""
+        lc = lams[:, None]
+        return (1.0 - lc) + lc * self.gam if self.accurate else 1.0 + lc * self.gm1
 
     def objective(self, criterion: str, seen_negative: list[float]) -> Callable[[FloatArray], FloatArray]:
         """``log volume`` or ``log trace`` of the members (vectorised over ``lambda``); ``k < 0`` noted."""
-        r, gm1, g2, h_perp2 = self.r, self.gm1, self.g2, self.h_perp2
+        r, g2, h_perp2 = self.r, self.g2, self.h_perp2
         omega = (self.M**2).sum(axis=0) if criterion == "trace" else None  # |L V e_j|^2
 
         def objective(lams: FloatArray) -> FloatArray:
-            x = 1.0 + lams[:, None] * gm1  # eigenvalues of X(lambda) > 0, shape (m, r)
+            x = self.x(lams)  # eigenvalues of X(lambda) > 0, shape (m, r)
             k = 1.0 - lams * (h_perp2 + (1.0 - lams) * (g2 / x).sum(axis=1))
             k_min = k.min()
             if k_min < 0:
@@ -199,7 +221,7 @@ class _Pencil:
 
     def member(self, lam: float) -> tuple[FloatArray, FloatArray]:
         """``(M u_c, shape)`` of the member ``lambda``, ``k`` inflated by its rounding bound."""
-        x = 1.0 + lam * self.gm1
+        x = self.x(np.array([lam]))[0]
         s = float(np.sum(self.g2 / x))
         k = 1.0 - lam * self.h_perp2 - lam * (1.0 - lam) * s
         # inflate k by a bound on its rounding error so the guarantee holds in floating point
@@ -251,6 +273,14 @@ def intersection_pair(E: Ellipsoid, other: Ellipsoid | Constraint, criterion: st
     # Both objectives fall to -inf where k -> 0+, so when the sets are disjoint
     # (k < 0 on a sub-interval, k being convex) the zoom runs into that interval.
     lam, v = _zoom_minimize(pencil.objective(criterion, seen_negative), 0.0, pencil.lam_hi)
+    if seen_negative:
+        # 1 + lambda (gam - 1) drops a gam_j below eps / 2 (a strip far wider than the base), and near
+        # lambda = 1 that x_j is then far too small, k far too low: the proof is redone with x accurate
+        # (accepted results are unchanged; only such false proofs become an outer bound)
+        pencil, seen_negative = replace(pencil, accurate=True), []
+        lam, v = _zoom_minimize(pencil.objective(criterion, seen_negative), 0.0, pencil.lam_hi)
+        if pencil.slab_misses_ball():
+            raise EmptyIntersectionError("the sets do not intersect (the strip misses the set)")
     if seen_negative:
         raise EmptyIntersectionError(
             f"the sets do not intersect (certificate k = {min(seen_negative):.3g} < 0)"

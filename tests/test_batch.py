@@ -108,6 +108,7 @@ def test_results_do_not_depend_on_batch_composition(serial):
     assert not np.array_equal(other_seed.episodes[0].evader[:5], ref[0].evader[:5])
 
 
+@pytest.mark.slow  # a subprocess or cluster start: several seconds
 def test_dask_cluster_gives_identical_results(serial, dask_executor):
     assert_same_batches(serial, run(executor=dask_executor))
 

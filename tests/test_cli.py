@@ -95,6 +95,7 @@ def reproduced(tmp_path_factory):
     return out, proc
 
 
+@pytest.mark.slow  # a subprocess or cluster start: several seconds
 def test_summary_json_is_strict(reproduced):
     out, _ = reproduced
     s = strict_loads((out / "summary.json").read_text())
@@ -122,6 +123,7 @@ def test_summary_json_is_strict(reproduced):
     assert s["options"]["seed"] == 0 and s["options"]["out"] == str(out)
 
 
+@pytest.mark.slow  # a subprocess or cluster start: several seconds
 def test_figures_written(reproduced):
     out, _ = reproduced
     for name in ("fig8.png", "fig9.png", "fig10.png", "episode.gif"):
@@ -130,6 +132,7 @@ def test_figures_written(reproduced):
         assert data.startswith(MAGIC[name.rsplit(".", 1)[1]]), name
 
 
+@pytest.mark.slow  # a subprocess or cluster start: several seconds
 def test_table_printed(reproduced):
     _, proc = reproduced
     assert "policy" in proc.stdout and "area_min" in proc.stdout and "pure_pursuit" in proc.stdout

@@ -28,6 +28,7 @@ def assert_png(path):
     assert len(data) > 1000 and data.startswith(PNG), path
 
 
+@pytest.mark.slow  # a subprocess or cluster start: several seconds
 def test_compare_filters(tmp_path):
     proc = run(tmp_path, "compare_filters.py", "--steps", "10", "--out", "cmp")
     assert_png(tmp_path / "cmp" / "compare_filters.png")
@@ -44,6 +45,7 @@ def test_quickstart(tmp_path):
     assert not any(tmp_path.iterdir())  # writes nothing
 
 
+@pytest.mark.slow  # a subprocess or cluster start: several seconds
 def test_pursuit_demo(tmp_path):
     proc = run(tmp_path, "pursuit_demo.py", "--max-steps", "30")
     out = tmp_path / "out" / "demo"  # the default output directory, relative to the working directory
@@ -54,6 +56,7 @@ def test_pursuit_demo(tmp_path):
     assert "outside the estimate at 0 of" in proc.stdout
 
 
+@pytest.mark.slow  # a subprocess or cluster start: several seconds
 def test_pursuit_demo_steps_option(tmp_path):
     np = pytest.importorskip("numpy")
     run(tmp_path, "pursuit_demo.py", "--steps", "3", "--out", "short", "--strategy", "random_walk")
@@ -61,6 +64,7 @@ def test_pursuit_demo_steps_option(tmp_path):
         assert len(z["t"]) <= 4
 
 
+@pytest.mark.slow  # a subprocess or cluster start: several seconds
 def test_cell_gallery(tmp_path):
     run(tmp_path, "cell_gallery.py", "--out", "gallery")
     for name in ("cell_2d.png", "unbounded_2d.png", "policy_2d.png", "cell_3d.png"):

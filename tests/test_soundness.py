@@ -341,6 +341,115 @@ def test_a_strip_far_wider_than_the_set_warns_nothing_and_keeps_the_set(half, me
             assert _misses(R, ends) == 0
 
 
+@pytest.mark.parametrize("method", ["volume", "trace", "sdp", "fused"])
+@pytest.mark.parametrize("half", [1e9, 1e10, 1e12])
+@pytest.mark.parametrize("cut", [-0.5, -0.999, 0.5])
+def test_a_strip_far_wider_than_the_set_cutting_it_keeps_the_exact_cut(cut, half, method):
+    """Issue 8 (campaign seed 0, episodes 3829 and 6830): a strip whose ``S^2 < eps/2`` ends inside the set.
+
+    ``[-1, 1] ∩ {|y - x| <= half}``, ``y = cut - half``: the exact set is ``[-1, y + half]``
+    (60 digits from the float data).  The pencil's ``x_j = 1 + lambda (gam_j - 1)`` dropped
+    ``gam_j = half^-2`` and near ``lambda = 1`` its ``k`` went negative: before, the closed
+    forms rejected the consistent data for ``cut < 0`` and ``half`` 1e9..1e12 (certificate
+    ``k ~ -1e-9``); after, both exact end points are kept.  A strip ending at ``-1.01``
+    (inconsistent by 1e-2, far beyond rounding) is still rejected by the closed forms.
+    """
+    E = Ellipsoid([0.0], [[1.0]])
+
+    def step(y):
+        meas = [Measurement([y], Ellipsoid.ball([0.0], half), [[1.0]])]
+        if method == "fused":
+            return predict_update(E, Ellipsoid.point([0.0]), meas, method="sdp")
+        return update(E, meas, method=method)
+
+    y = cut - half
+    top = mp.mpf(y) + mp.sqrt(mp.mpf(float(Ellipsoid.ball([0.0], half).shape[0, 0])))
+    assert -1 < top < 1  # the exact set [-1, top] is a proper part of the interval
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SolverFallbackWarning)
+        assert _misses(step(y), [[-1.0], [top]]) == 0
+        if method in ("volume", "trace"):  # (the SDP does not prove such emptiness for half >= 1e10)
+            assert mp.mpf(-1.01 - half) + mp.sqrt(mp.mpf(half) ** 2) < -1
+            with pytest.raises(EmptyIntersectionError):
+                step(-1.01 - half)
+
+
+#: campaign seed 0, episodes 3829 (volume) and 6830 (trace), family segment, the rejected step:
+#: prior ``(c, Q)``, one update of an exact sensor and three strips ``(y, noise variance, C)``,
+#: the exact end points of segment ∩ strips (45 digits of ``_helpers.segment_case``'s 60)
+WIDE_CUT = {
+    3829: dict(
+        c=[-0.8354493752121925, 0.924860842525959],
+        Q=[[0.06285993273706936, 0.24271086174478285], [0.24271086174478285, 0.9371400804006562]],
+        meas=[
+            (-0.6580473004723899, 0.0, [0.267578125, -0.474609375]),
+            (2.127003820125246, 1.907053358133867e-12, [-1.681143616265143, 0.7853479440264507]),
+            (-0.3180359343640666, 4.109629358206869e-16, [0.5755975736269958, 0.1799789053145714]),
+            (-0.541283162439144, 0.0005267763143587801, [-0.2766259829273615, -0.8711429059179141]),
+        ],
+        ends=[
+            [
+                "-0.838287942759393296705958107607135477976844738",
+                "0.913887941085706792400955459908734319000708933",
+            ],
+            [
+                "-0.838287942759404593200361386426076871713997914",
+                "0.913887941085700423595468837693940199897869489",
+            ],
+        ],
+    ),
+    6830: dict(
+        c=[209.9513053894043, -358.75430488586426],
+        Q=[[0.9711889429064868, -0.16727525228709794], [-0.16727525228709794, 0.02881108933735277]],
+        meas=[
+            (267.69586904346943, 0.0, [-0.5693359375, -1.0791015625]),
+            (-1.2239625406319126, 1.0837704223528203e-18, [-0.9808206198627716, -0.569968743565529]),
+            (-791.1399534443837, 2.0375012849691198e-05, [-0.8871094858864396, 1.6869216944513448]),
+            (22.85814265769319, 0.00012942477050910847, [0.014702585734717319, -0.055096266285882]),
+        ],
+        ends=[
+            [
+                "209.699917976377937143439406057089588619974179",
+                "-358.710970208815414178393822381251792004927553",
+            ],
+            [
+                "209.699917976099976586520488500137674000724418",
+                "-358.710970208668761685467370855728745649250983",
+            ],
+        ],
+    ),
+}
+
+
+@pytest.mark.parametrize("method", ["volume", "trace", "sdp", "fused"])
+@pytest.mark.parametrize("episode", sorted(WIDE_CUT))
+def test_segment_cut_by_a_strip_far_wider_than_it_is_not_rejected(episode, method):
+    """Issue 8 (campaign residual): the two rejections of ``--steps 100000 --seed 0`` (segment family).
+
+    After the exact sensor the segment is 1e-11..1e-9 long; the last strip is 1e8..1e9 times
+    wider and ends inside it (:func:`test_a_strip_far_wider_than_the_set_cutting_it_keeps_the_exact_cut`).
+    At 60 digits both end points satisfy every datum (the data are consistent) up to one
+    rounding of the noise variance (``fl(w^2)`` stored, ``w`` used to draw ``y``).  Before: the
+    volume / trace updates were rejected (certificates ``k = -8.5e-12``, ``-9.6e-9``); after:
+    accepted by every method, with both end points in the estimate.
+    """
+    case = WIDE_CUT[episode]
+    ends = [[mp.mpf(v) for v in e] for e in case["ends"]]
+    for y, v, C in case["meas"]:
+        for e in ends:
+            r = abs(mp.mpf(y) - mp.fsum(mp.mpf(a) * x for a, x in zip(C, e)))
+            assert r <= mp.sqrt(mp.mpf(v)) * (1 + mp.mpf(2) ** -52) + mp.mpf(10) ** -40  # 45 digits
+    E = Ellipsoid(case["c"], case["Q"])
+    data = [Measurement([y], Ellipsoid([0.0], [[v]]), np.array([C])) for y, v, C in case["meas"]]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SolverFallbackWarning)
+        if method == "fused":
+            R = predict_update(E, Ellipsoid.point([0.0, 0.0]), data, method="sdp")
+        else:
+            R = update(E, data, method=method)
+    assert _misses(R, ends) == 0
+
+
 # ----------------------------------------------------------------------------
 # issue 8.7: bad input
 @pytest.mark.parametrize("bad", [[1 + 1j, 0.0], ["1", "0"]])
