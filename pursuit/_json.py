@@ -26,11 +26,13 @@ import numpy as np
 
 #: suffix of the sibling key that records non-finite values
 SUFFIX = "_nonfinite"
-_KINDS = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
+#: the recorded kinds and the floats they stand for
+KINDS = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
 _SCALARS = (float, int, str, bool, type(None))
 
 
-def _kind(x: float) -> str:
+def kind_of(x: float) -> str:
+    """The recorded kind of a non-finite float: ``"inf"``, ``"-inf"`` or ``"nan"``."""
     return "nan" if math.isnan(x) else ("inf" if x > 0 else "-inf")
 
 
@@ -54,7 +56,7 @@ def _strict_list(values: list[Any], found: list[list[Any]], start: int) -> tuple
     for v in values:
         if type(v) in _SCALARS:  # the common case, without the conversions below
             if v != v or v in (math.inf, -math.inf):
-                found.append([index, _kind(v)])
+                found.append([index, kind_of(v)])
                 v = None
             out.append(v)
             index += 1
@@ -65,7 +67,7 @@ def _strict_list(values: list[Any], found: list[list[Any]], start: int) -> tuple
             out.append(inner)
             continue
         if isinstance(v, float) and not math.isfinite(v):
-            found.append([index, _kind(v)])
+            found.append([index, kind_of(v)])
             v = None
         elif isinstance(v, dict):
             v = to_strict(v)
@@ -88,7 +90,7 @@ def to_strict(value: Any) -> Any:
         key = str(key)
         v = _plain(v)
         if isinstance(v, float) and not math.isfinite(v):
-            out[key], out[key + SUFFIX] = None, _kind(v)
+            out[key], out[key + SUFFIX] = None, kind_of(v)
         elif isinstance(v, list):
             found: list[list[Any]] = []
             out[key] = _strict_list(v, found, 0)[0]
@@ -124,9 +126,9 @@ def from_strict(value: Any) -> Any:
             continue
         note = value.get(key + SUFFIX)
         if note is not None and isinstance(v, list):
-            v = _restore_list(v, {int(i): _KINDS[k] for i, k in note}, 0)[0]
+            v = _restore_list(v, {int(i): KINDS[k] for i, k in note}, 0)[0]
         elif note is not None:
-            v = _KINDS[note]
+            v = KINDS[note]
         else:
             v = from_strict(v)
         out[key] = v

@@ -35,7 +35,6 @@ EPISODE_FORMAT = "pursuit.EpisodeResult"
 BATCH_FORMAT = "pursuit.BatchResult"
 #: Recorded arrays holding booleans (the others hold float64).
 BOOL_ARRAYS = ("inside", "fallback")
-_KINDS = {"inf": np.inf, "-inf": -np.inf, "nan": np.nan}
 
 
 def package_version() -> str:
@@ -105,19 +104,16 @@ def strict_arrays(arrays: Mapping[str, np.ndarray]) -> dict[str, Any]:
         obj[bad] = None
         out[name] = obj.tolist()
         index = np.flatnonzero(bad)
-        out[name + _json.SUFFIX] = [[int(i), _kind(float(v))] for i, v in zip(index, a.reshape(-1)[index])]
+        flat = a.reshape(-1)
+        out[name + _json.SUFFIX] = [[int(i), _json.kind_of(float(flat[i]))] for i in index]
     return out
-
-
-def _kind(x: float) -> str:
-    return "nan" if np.isnan(x) else ("inf" if x > 0 else "-inf")
 
 
 def array_from(data: Mapping[str, Any], name: str, dtype: type) -> np.ndarray:
     """Inverse of :func:`strict_arrays` for one array: ``None`` and its sibling entries restored."""
     out: np.ndarray = np.array(data[name], dtype=dtype)  # None -> nan (overwritten below with its kind)
     for i, kind in data.get(name + _json.SUFFIX) or ():
-        out.reshape(-1)[int(i)] = _KINDS[kind]
+        out.reshape(-1)[int(i)] = _json.KINDS[kind]
     return out
 
 
