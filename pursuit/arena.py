@@ -19,6 +19,7 @@ The unbounded plane (no arena, ``None``) is the paper's setting.
 from __future__ import annotations
 
 import json
+import numbers
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -89,9 +90,15 @@ class Arena:
     @classmethod
     def square(cls, side: float, dim: int = 2, center: Any = None) -> Arena:
         """The square (``dim`` 2) or cube (``dim`` 3) of edge ``side`` centred at ``center`` (default 0)."""
-        if not (isinstance(side, (int, float)) and np.isfinite(side) and side > 0):
+        # numbers.Real admits numpy floats; a bool is an int to Python but never a side
+        if (
+            isinstance(side, bool)
+            or not isinstance(side, numbers.Real)
+            or not (np.isfinite(side) and side > 0)
+        ):
             raise ValueError(f"the side of a square arena must be a finite number > 0, got {side!r}")
-        if dim not in (2, 3):
+        side = float(side)
+        if isinstance(dim, bool) or dim not in (2, 3):
             raise ValueError(f"an arena is 2-D or 3-D, got dim={dim!r}")
         c = np.zeros(dim) if center is None else _finite(center, "center", 1)
         if c.shape != (dim,):

@@ -109,9 +109,19 @@ def test_invalid_constructor_arguments():
         Arena.box([0.0, 0.0], [1.0, 0.0])
     with pytest.raises(ValueError, match="lower < upper"):
         Arena.box([0.0, 0.0], [1.0, 1.0, 1.0])
-    for side in (0.0, -1.0, np.nan, np.inf, "5"):
+    for side in (0.0, -1.0, np.nan, np.inf, "5", True):
         with pytest.raises(ValueError, match="side"):
             Arena.square(side)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="dim"):
+        Arena.square(2.0, dim=True)  # type: ignore[arg-type]
+
+
+def test_square_takes_numpy_numbers():
+    # the walls of a square of side s are at s/2 from its centre, whatever the number type
+    for side in (np.float32(3.0), np.int64(3), np.float64(3.0), 3):
+        A = Arena.square(side)
+        assert np.allclose(A.offsets, 1.5)
+        assert A.contains([1.49, -1.49]) and not A.contains([1.51, 0.0])
 
 
 def test_to_dict_round_trips():
