@@ -9,6 +9,10 @@ same run), their ratio, the target (``<= 10 us`` per filter step, i.e. ``>= 1e5`
 second per core), the worst relative difference from the single-set results on the looped
 members (centre over the set's size, and shape) and how many of them differ by more than
 ``1e-12`` (a tie of two grid points of the single-set parameter search, or a thin member).
+One markdown line per operation, in the row convention of ``benchmarks/run_all.py``
+(``| row | median | target | anchor | ratio | error | verdict |``); the verdict (``PASS`` /
+``MISS``, on the wall-clock median) only on the rows with a target (the filter steps), ``-``
+on the others.
 The load average is printed with the results: judge the ratios, measured in one run.
 """
 
@@ -18,6 +22,7 @@ import argparse
 import math
 import os
 import statistics
+import sys
 import time
 from collections.abc import Callable
 
@@ -26,6 +31,9 @@ import numpy as np
 import setmem
 from setmem import Ellipsoid
 from setmem.batched import EllipsoidArray
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from run_all import format_header, format_row  # the benchmarks' row convention
 
 TARGET_US = 10.0
 
@@ -97,8 +105,7 @@ def main() -> None:
         f"K = {args.K} members, n = {args.dim}; medians of {args.repeats}; single-set loop over {m} members"
     )
     print(f"load average {load} on {os.cpu_count()} cores (before the run)")
-    head = f"{'operation':24s} {'batched us (cpu)':>17s} {'single us (cpu)':>17s} {'speed-up':>9s}"
-    print(f"{head} {'target us':>10s} {'met':>4s} {'worst rel. diff':>16s} {'> 1e-12':>8s}")
+    print(format_header())
     for name, batched, single in rows:
         tb, cb = (t / args.K * 1e6 for t in _median_time(batched, args.repeats))
         loop = _median_time(lambda f=single: [f(k) for k in range(m)], max(1, args.repeats // 2))
@@ -106,11 +113,20 @@ def main() -> None:
         out = batched()
         assert isinstance(out, EllipsoidArray)
         d = _diffs(out[:m], [single(k) for k in range(m)])
-        met = "yes" if tb <= TARGET_US else ("cpu" if cb <= TARGET_US else "no")
-        target = f"{TARGET_US:10.1f} {met:>4s}" if "predict" in name else f"{'-':>10s} {'':>4s}"
-        times = f"{tb:8.2f} ({cb:6.2f}) {ts:8.1f} ({cs:6.1f}) {ts / tb:8.0f}x"
         n_off = sum(v > 1e-12 for v in d)
-        print(f"{name:24s} {times} {target} {max(d):16.2e} {n_off:4d}/{m}")
+        has_target = "predict" in name
+        cells = (
+            f"batched {name}, K={args.K}, n={args.dim}",
+            f"{tb:.2f} us/member (cpu {cb:.2f})",
+            f"<= {TARGET_US:.0f} us/step" if has_target else "-",
+            f"single-set call {ts:.1f} us (cpu {cs:.1f})",
+            f"{tb / ts:.2g}x ({ts / tb:.0f}x faster)",
+            f"max rel. diff {max(d):.1e} ({n_off}/{m} > 1e-12)",
+        )
+        if has_target:
+            print(format_row(*cells, "PASS" if tb <= TARGET_US else "MISS"))
+        else:  # no target: a table line without a verdict
+            print("| " + " | ".join(cells) + " | - |")
     print(f"load average {', '.join(f'{v:.1f}' for v in os.getloadavg())} (after)")
 
 

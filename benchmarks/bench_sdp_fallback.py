@@ -7,7 +7,12 @@ dimension it prints the number of cases, how many fell back (a
 :class:`setmem.SolverFallbackWarning` was raised, caught with
 ``warnings.catch_warnings(record=True)``), the median wall time of the SDP
 call, and the mean volume ratio SDP / closed form (``method="volume"``) over
-the cases that did not fall back.
+the cases that did not fall back.  Then, per operation, one line for the
+hard families together in the row convention of ``benchmarks/run_all.py``
+(``| row | median | target | anchor | ratio | error | verdict |``): the
+median SDP time, against the closed form's on the same cases, the fallback
+count and the mean volume ratio; the fused step's line has the hardening
+issue's target (``<= 1 %`` falling back) and a ``PASS``/``MISS`` verdict.
 
 Operations: ``fused`` is ``predict_update(E, W, measurements, A, method="sdp")``
 with 1-3 measurements; ``two_step`` is ``update(predict(E, W, A), measurements)``
@@ -61,6 +66,8 @@ HARD = ("thin", "exact", "tangent")
 OPS = ("fused", "two_step", "intersection")
 DIMS = (2, 3, 5)
 GRID = 2.0**-24
+#: The hardening issue's target: fused steps falling back on the hard families, at most.
+FUSED_TARGET = 0.01
 
 
 @dataclass
@@ -263,28 +270,85 @@ def run_counted(op: str, case: Case) -> tuple[Ellipsoid | None, int, float]:
     return out, n, dt
 
 
-def closed_volume(op: str, case: Case) -> float:
+def closed_volume(op: str, case: Case) -> tuple[float, float]:
+    """``(volume, seconds)`` of the closed form (``method="volume"``); NaN volume if it raises."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
+        t0 = time.perf_counter()
         try:
-            return run(op, case, "volume").volume
+            volume = run(op, case, "volume").volume
         except Exception:
-            return float("nan")
+            volume = float("nan")
+        return volume, time.perf_counter() - t0
+
+
+@dataclass
+class Tally:
+    """Cases, fallbacks, SDP and closed-form times and volume ratios of one or more rows."""
+
+    n: int = 0
+    fallbacks: int = 0
+    times: list[float] = field(default_factory=list)
+    closed_times: list[float] = field(default_factory=list)
+    ratios: list[float] = field(default_factory=list)
+
+    def add(self, other: Tally) -> None:
+        self.n, self.fallbacks = self.n + other.n, self.fallbacks + other.fallbacks
+        self.times += other.times
+        self.closed_times += other.closed_times
+        self.ratios += other.ratios
+
+    @property
+    def rate(self) -> float:
+        return self.fallbacks / self.n if self.n else float("nan")
+
+    @property
+    def mean_ratio(self) -> float:
+        return float(np.mean(self.ratios)) if self.ratios else float("nan")
+
+
+def tally(op: str, family: str, d: int, n_cases: int, seed: int) -> Tally:
+    """The :class:`Tally` of one row."""
+    out_t = Tally(n=n_cases)
+    for i in range(n_cases):
+        case = make_case(op, family, d, i, seed)
+        out, nf, dt = run_counted(op, case)
+        out_t.times.append(dt)
+        out_t.fallbacks += nf > 0
+        cv, t_closed = closed_volume(op, case)
+        out_t.closed_times.append(t_closed)
+        if nf == 0 and out is not None and cv > 0:
+            out_t.ratios.append(out.volume / cv)
+    return out_t
 
 
 def table_row(op: str, family: str, d: int, n_cases: int, seed: int) -> tuple[int, int, float, float]:
     """``(cases, fallbacks, median seconds, mean volume ratio)`` of one row."""
-    n_fall, times, ratios = 0, [], []
-    for i in range(n_cases):
-        case = make_case(op, family, d, i, seed)
-        out, nf, dt = run_counted(op, case)
-        times.append(dt)
-        n_fall += nf > 0
-        if nf == 0 and out is not None:
-            cv = closed_volume(op, case)
-            if cv > 0:
-                ratios.append(out.volume / cv)
-    return n_cases, n_fall, statistics.median(times), float(np.mean(ratios)) if ratios else float("nan")
+    t = tally(op, family, d, n_cases, seed)
+    return t.n, t.fallbacks, statistics.median(t.times), t.mean_ratio
+
+
+def hard_line(op: str, t: Tally, dims: list[int]) -> str:
+    """The hard families' line of ``op`` in the row convention of ``run_all.py``.
+
+    The target (fused only: the hardening issue's ``<= 1 %`` of hard steps
+    falling back) and the verdict; the anchor is the closed form's median
+    time on the same cases.
+    """
+    from run_all import format_row
+
+    med, closed = statistics.median(t.times), statistics.median(t.closed_times)
+    cells = (
+        f"{op} SDP, hard families, d={','.join(map(str, dims))}",
+        f"{med * 1e3:.2f} ms",
+        f"<= {FUSED_TARGET:.0%} fall back" if op == "fused" else "-",
+        f"closed form {closed * 1e3:.2f} ms",
+        f"{med / closed:.1f}x",
+        f"{t.fallbacks}/{t.n} fell back ({t.rate:.1%}); vol SDP/CF {t.mean_ratio:.3f}",
+    )
+    if op != "fused":
+        return "| " + " | ".join(cells) + " | - |"
+    return format_row(*cells, "PASS" if t.rate <= FUSED_TARGET else "MISS")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -299,20 +363,28 @@ def main(argv: list[str] | None = None) -> int:
     print(f"SDP fallbacks ({args.cases} cases per row, seed {args.seed})")
     head = f"{'operation':<13} {'family':<8} {'d':>2} {'cases':>6} {'fallbacks':>14}"
     print(f"{head} {'median':>10} {'vol SDP/CF':>11}")
+    hard_lines = []
     for op in args.ops:
-        hard_n = hard_f = 0
+        hard = Tally()
         for family in args.families:
             for d in args.dims:
-                n, nf, t, ratio = table_row(op, family, d, args.cases, args.seed)
+                t = tally(op, family, d, args.cases, args.seed)
                 if family in HARD:
-                    hard_n, hard_f = hard_n + n, hard_f + nf
+                    hard.add(t)
                 print(
-                    f"{op:<13} {family:<8} {d:>2} {n:>6} {nf:>6} ({100 * nf / n:5.1f}%) "
-                    f"{t * 1e3:>7.2f} ms {ratio:>11.4f}",
+                    f"{op:<13} {family:<8} {d:>2} {t.n:>6} {t.fallbacks:>6} ({100 * t.rate:5.1f}%) "
+                    f"{statistics.median(t.times) * 1e3:>7.2f} ms {t.mean_ratio:>11.4f}",
                     flush=True,
                 )
-        if hard_n:
-            print(f"{op:<13} {'HARD':<8} {'':>2} {hard_n:>6} {hard_f:>6} ({100 * hard_f / hard_n:5.1f}%)")
+        if hard.n:
+            print(f"{op:<13} {'HARD':<8} {'':>2} {hard.n:>6} {hard.fallbacks:>6} ({100 * hard.rate:5.1f}%)")
+            hard_lines.append(hard_line(op, hard, args.dims))
+    if hard_lines:
+        from run_all import format_header
+
+        print("\nhard families (median over their cases; anchor: the closed form on the same cases)")
+        print(format_header())
+        print("\n".join(hard_lines))
     print(f"total {time.perf_counter() - t_start:.0f} s")
     return 0
 

@@ -15,8 +15,11 @@ method="sdp")``) and the fused step (``predict_update(..., method="fused")``)
   settings).solve()`` alone;
 * **library**: the public call, end to end;
 * the two are timed in the same run, interleaved batch by batch; the table
-  shows medians over the batches, the median of the per-round ratios and
-  the target (ratio <= 2.5), and the number of solver calls the library made;
+  (one line per row in the convention of ``benchmarks/run_all.py``:
+  ``| row | median | target | anchor | ratio | error | PASS/MISS |``) shows
+  medians over the batches, the median of the per-round ratios and the
+  target (ratio <= 2.5); a line after it gives each problem's size and the
+  number of solver calls the library made;
 * **error**: the library's certified volume against the volume
   ``omega_d / det G`` of an *independent* direct solve: the same S-procedure
   posed from the sets' definitions in the original coordinates (no
@@ -59,6 +62,9 @@ import setmem.sdp_clarabel as sdp_clarabel
 import setmem.sdp_route as sdp_route
 from setmem import Ellipsoid, Measurement, SDPProblems
 from setmem.sdp_problem import OuterImageSDP, parameter_vector
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from run_all import format_header, format_row  # the benchmarks' row convention
 
 #: the issue's target: library time <= this times the direct solve's
 TARGET_RATIO = 2.5
@@ -315,16 +321,25 @@ def main(argv: list[str] | None = None) -> int:
     print(f"load average after:  {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     print()
     print("SDP speed: library call vs direct Clarabel solve of the same conic data (medians, interleaved)")
-    head = f"{'problem':<24} {'d':>2} {'(m,r,K)':>11} {'library':>11} {'direct':>11} {'ratio':>6}"
-    print(head + f" {'target':>7} {'verdict':>7} {'solves':>6} {'volume error':>13}")
-    print("-" * 110)
-    for name, d, t_lib, t_anc, ratio, n_solves, err, size in rows:
+    print(format_header())
+    for name, d, t_lib, t_anc, ratio, _, err, _ in rows:
         verdict = "PASS" if ratio <= TARGET_RATIO else "MISS"
         print(
-            f"{name:<24} {d:>2} {size!s:>11} {fmt(t_lib):>11} {fmt(t_anc):>11} {ratio:6.2f}"
-            f" {'<= ' + str(TARGET_RATIO):>7} {verdict:>7} {n_solves:>6} {err:13.2e}"
+            format_row(
+                f"SDP {name}, d={d}",
+                fmt(t_lib).strip(),
+                f"<= {TARGET_RATIO}x anchor",
+                f"direct Clarabel {fmt(t_anc).strip()}",
+                f"{ratio:.2f}x",
+                f"vol err {err:.1e}",
+                verdict,
+            )
         )
     print(f"{sum(r[4] <= TARGET_RATIO for r in rows)} PASS, {sum(r[4] > TARGET_RATIO for r in rows)} MISS")
+    print(
+        "sizes (m, r, K) and solver calls per library call: "
+        + "; ".join(f"{name} d={d}: {size}, {n_solves}" for name, d, *_, n_solves, _, size in rows)
+    )
     if profiles:
         keys = ["data update", "solver setup", "solver solve", "solve other", "certificate", "guard"]
         keys += ["whitening", "rest", "total"]
