@@ -78,7 +78,8 @@ MARK_FRACTION = 0.7
 ERROR_SAFETY = 3.0
 #: Rounds of refinement at most.
 MAX_ROUNDS = 10
-#: A pursuer whose pieces lie in fewer parameter triangles than this has them refined.
+#: A pursuer whose pieces lie in fewer parameter triangles than this has them refined
+#: (from a start below level 3, ``NARROW_TRIANGLES / 4**(3 - level)``: the same share of the sphere).
 NARROW_TRIANGLES = 96
 #: Triangles tested for holding a pursuer's closest-point ray (those with the nearest centroids).
 CANDIDATES = 6
@@ -194,7 +195,7 @@ def _mark_unseen(
 
 
 def _narrow_piece_marks(
-    mesh: SphereMesh, surf: SurfaceMesh, seeds: tuple[np.ndarray, np.ndarray]
+    mesh: SphereMesh, surf: SurfaceMesh, seeds: tuple[np.ndarray, np.ndarray], narrow: int = NARROW_TRIANGLES
 ) -> np.ndarray:
     """Triangles holding a pursuer's closest-point ray that it owns but none of their elements does."""
     marked = np.zeros(len(mesh.tris), dtype=bool)
@@ -208,7 +209,7 @@ def _narrow_piece_marks(
     # (not a wall's: planar, exact on quadratic triangles, no flux; its creases are the pursuers')
     tri_of, own_of = present // N, present % N
     count = np.bincount(own_of, minlength=N)
-    small = (count > 0) & (count < NARROW_TRIANGLES)
+    small = (count > 0) & (count < narrow)
     small[len(owner) :] = False
     marked[tri_of[small[own_of]]] = True
     return marked
@@ -256,12 +257,13 @@ def adaptive_surface(bundle: NormalBundle, level: int, tol: float, exact_crossin
     near = bundle.distances() < NEAR_DISTANCE * bundle.radius
     flux_tols = tol * np.where(near, FLUX_FACTOR_NEAR, FLUX_FACTOR)
     pool: _Pool | None = None
+    narrow = NARROW_TRIANGLES // 4 ** max(3 - level, 0)
     rounds = 0
     while True:
         eta = np.bincount(surf.parent, element_indicator(surf), minlength=len(mesh.tris))
         err = float(ERROR_SAFETY * eta.sum() / abs(surf.volume))
         marked, flux = _flux_marks(surf, bundle.pursuers, flux_tols, len(eta))
-        marked |= _narrow_piece_marks(mesh, surf, seeds)
+        marked |= _narrow_piece_marks(mesh, surf, seeds, narrow)
         if (err <= tol and not marked.any()) or rounds >= MAX_ROUNDS or len(mesh.tris) >= MAX_TRIANGLES:
             break
         if err > tol:

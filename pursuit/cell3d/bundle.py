@@ -37,10 +37,14 @@ point ``a + n / kappa_{N+k}`` lies on the plane ``g_k^T q = h_k``, and some
 cell is always bounded.
 
 Everything here works in the eigenframe of ``Sigma`` relative to ``mu``.
+The closest points of a full ellipsoid come from :func:`sphere_multiplier`
+(the secular-equation Newton iteration of :mod:`setmem.projection`,
+unrolled for three axes), of a flat one from :func:`setmem.secular_multiplier`.
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -50,7 +54,48 @@ from setmem import secular_multiplier
 
 from .vectors import unit
 
-__all__ = ["BundlePoints", "NormalBundle"]
+__all__ = ["BundlePoints", "NormalBundle", "sphere_multiplier"]
+
+#: Newton iterations of :func:`sphere_multiplier` at most (it takes 3-9).
+SPHERE_MAX_ITER = 60
+#: ... stopping once every step is this small relative to ``t`` (as :func:`setmem.secular_multiplier`).
+SPHERE_RTOL = 1e-12
+
+
+def sphere_multiplier(w: np.ndarray, Z: np.ndarray) -> np.ndarray:
+    """The multiplier ``t`` of the closest points of ``E`` to the rows of ``Z`` (m, 3), for ``w > 0``.
+
+    The root of ``phi(t) = sum_j w_j z_j^2 / (w_j + t)^2 = 1`` by Newton's
+    method on ``F(t) = phi(t)^{-1/2} - 1``, the iteration of
+    :func:`setmem.secular_multiplier` (same bracket safeguard, same stopping
+    rule) with the three axes unrolled and a closer start: ``F`` is exactly
+    linear, ``(t + w)/h - 1``, when the ``w_j`` are equal, so the start is
+    ``h - wbar`` with ``h = sqrt(sum_j w_j z_j^2)`` and ``wbar`` the
+    ``w_j z_j^2``-weighted mean of the ``w_j``.  Every row must lie outside
+    ``E`` (``phi(0) > 1``), as the parameter sphere of radius
+    ``2 sqrt(w_max)`` does.  It agrees with :func:`setmem.secular_multiplier`
+    to round-off (``tests/test_cell3d_fast.py``) at a third of its cost.
+    """
+    A = (w * Z * Z).T.copy()  # (3, m)
+    wc = w[:, None]
+    S = A.sum(axis=0)
+    hi = np.sqrt(S)
+    lo = np.maximum(hi - w[-1], 0.0)
+    x = np.clip(hi - (w @ A) / S, lo, hi)
+    for _ in range(SPHERE_MAX_ITER):
+        d = 1.0 / (wc + x)
+        q = A * d * d
+        r = 1.0 / np.sqrt(q.sum(axis=0))
+        F = r - 1.0  # increasing in t
+        lo = np.where(F < 0, x, lo)
+        hi = np.where(F > 0, x, hi)
+        new = x - F / (r * r * r * np.einsum("ij,ij->j", q, d))
+        new = np.where((new >= lo) & (new <= hi), new, 0.5 * (lo + hi))
+        done = np.abs(new - x) <= SPHERE_RTOL * x
+        x = new
+        if done.all():
+            break
+    return x
 
 
 class BundlePoints(NamedTuple):
@@ -133,8 +178,8 @@ class NormalBundle:
             return np.zeros_like(U), U
         w = self.w
         Z = self.radius * U
-        t = secular_multiplier(w, Z)
         pos = w > 0
+        t = sphere_multiplier(w, Z) if pos.all() else secular_multiplier(w, Z)
         A = np.zeros_like(Z)
         A[:, pos] = w[pos] * Z[:, pos] / (w[pos] + t[:, None])  # zero on null axes
         return A, unit(Z - A)
@@ -150,13 +195,14 @@ class NormalBundle:
         """
         if self.radius == 0.0:
             return np.empty((0, 3)), np.empty(0, dtype=int)
-        P, A = self.pursuers, self._pursuer_closest()
+        P, A = self.pursuers, self._pursuer_closest
         n = unit(P - A)
         an = np.sum(A * n, axis=1)
         s = -an + np.sqrt(np.maximum(an * an - np.sum(A * A, axis=1) + self.radius**2, 0.0))
         U = unit(A + s[:, None] * n)
         return U, self.evaluate(U).owner
 
+    @functools.cached_property
     def _pursuer_closest(self) -> np.ndarray:
         """``proj_E(p_i)`` (N, 3): ``a = Sigma (Sigma + t I)^{-1} p`` with the secular multiplier ``t``."""
         w, P = self.w, self.pursuers
@@ -164,11 +210,12 @@ class NormalBundle:
         pos = w > 0
         A = np.zeros_like(P)
         A[:, pos] = w[pos] * P[:, pos] / (w[pos] + t[:, None])
+        A.flags.writeable = False  # (computed once per bundle)
         return A
 
     def distances(self) -> np.ndarray:
         """``dist(p_i, E)`` of every pursuer, shape (N,)."""
-        return np.linalg.norm(self.pursuers - self._pursuer_closest(), axis=1)
+        return np.linalg.norm(self.pursuers - self._pursuer_closest, axis=1)
 
     def _kappa(self, a: np.ndarray, n: np.ndarray) -> np.ndarray:
         """``kappa_i`` (m, N) of the pairs ``(a, n)``."""

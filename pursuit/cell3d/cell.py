@@ -73,6 +73,8 @@ class Cell3D:
         (:mod:`pursuit.cell3d.adaptive`), warning with a
         :class:`~pursuit.errors.QuadratureWarning` if the cap is hit first
         (see :attr:`accuracy`).  ``None``: the fixed mesh of ``level``.
+        ``"fast"``: coarser (:data:`~pursuit.cell3d.accuracy.FAST_LEVEL`,
+        :data:`~pursuit.cell3d.accuracy.FAST_TOL`; ``benchmarks/bench_cell3d.py``).
     walls : tuple (G, h) or None, optional
         A bounded convex arena ``{q | G q <= h}``, shapes (M, 3) and (M,)
         (rows normalised here): the cell is ``V_E ∩ A``, always bounded.  An
@@ -117,7 +119,7 @@ class Cell3D:
         tol: float | str | None = "default",
         walls: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
-        self._level, self._order, self._exact_crossings = check_accuracy(level, order, exact_crossings)
+        self._level, self._order, self._exact_crossings = check_accuracy(level, order, exact_crossings, tol)
         self._tol = check_tol(tol, self._order)
         if not isinstance(estimate, Ellipsoid) or estimate.dim != 3:
             raise TypeError(f"estimate must be a 3-D setmem.Ellipsoid, got {estimate!r}")

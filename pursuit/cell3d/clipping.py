@@ -3,8 +3,10 @@
 In a triangle whose corners have different owners the ``kappa_c`` are
 interpolated linearly in barycentric coordinates, and the region of each
 pursuer, the convex polygon ``{kappa_c >= kappa_d for all d}``, is cut out
-(vectorised Sutherland-Hodgman).  This also finds a piece that crosses an
-edge between two other owners.  On an edge the cut depends only on the
+(vectorised Sutherland-Hodgman).  The candidate pieces of all pursuers are
+clipped together, one pass per cutting pursuer ``d`` (``N`` passes, not one
+per pair), each polygon by ``d = 0, 1, ..`` in turn as if it were alone.
+This also finds a piece that crosses an edge between two other owners.  On an edge the cut depends only on the
 edge's end values, so neighbouring triangles agree and the surface is
 closed.  For ``Sigma = 0`` the ``kappa_i`` are linear in ``u`` and the cut is
 exact; otherwise :mod:`pursuit.cell3d.crossings` moves its vertices onto the
@@ -43,12 +45,15 @@ class MixedTriangles(NamedTuple):
 
 
 class Polygons(NamedTuple):
-    """The pieces of one pursuer in the mixed triangles (see :func:`clip_polygons`).
+    """The pieces of all pursuers in the mixed triangles (see :func:`clip_polygons`).
+
+    One row per nonempty (pursuer, triangle) piece, sorted by pursuer, then
+    by triangle.
 
     Attributes
     ----------
-    owner : int
-        The pursuer ``c``.
+    owner : ndarray of int, shape (m,)
+        The pursuer ``c`` of each piece.
     rows : ndarray of int, shape (m,)
         The triangles (rows of :attr:`MixedTriangles.tris`).
     lam : ndarray, shape (m, L, 3)
@@ -59,7 +64,7 @@ class Polygons(NamedTuple):
         Side labels (see :func:`clip_polygons`).
     """
 
-    owner: int
+    owner: np.ndarray
     rows: np.ndarray
     lam: np.ndarray
     cnt: np.ndarray
@@ -98,7 +103,7 @@ def _clip_by(
     return cand[r2, order], cand_side[r2, order], np.minimum(np.count_nonzero(flag, axis=1), L)
 
 
-def clip_polygons(G: np.ndarray, c: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def clip_polygons(G: np.ndarray, c: int | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Region ``{lambda : G[:, :, d] . lambda >= 0 for all d}`` of each triangle.
 
     Parameters
@@ -106,8 +111,8 @@ def clip_polygons(G: np.ndarray, c: int) -> tuple[np.ndarray, np.ndarray, np.nda
     G : ndarray, shape (M, 3, N)
         Corner values of the linear functions ``kappa_c - kappa_d``; column
         ``c`` (identically zero) is skipped.
-    c : int
-        The pursuer whose region is cut out.
+    c : int or ndarray of int, shape (M,)
+        The pursuer whose region is cut out (one per triangle).
 
     Returns
     -------
@@ -121,6 +126,11 @@ def clip_polygons(G: np.ndarray, c: int) -> tuple[np.ndarray, np.ndarray, np.nda
         of the triangle's side ``lambda_k = 0``.  A vertex is then a corner
         (two side labels ``>= N``), an edge crossing (one of each) or a
         triple junction (two cut labels).
+
+    Notes
+    -----
+    Each polygon is clipped by ``d = 0, 1, ..`` in turn (all polygons at
+    once per ``d``), so a triangle's result does not depend on the others.
     """
     M, _, N = G.shape
     L = 3 + N
@@ -130,9 +140,8 @@ def clip_polygons(G: np.ndarray, c: int) -> tuple[np.ndarray, np.ndarray, np.nda
     side[:, :3] = [N + 2, N, N + 1]  # 0->1 lies on lambda_2 = 0, 1->2 on lambda_0 = 0, ...
     cnt = np.full(M, 3)
     cuts = np.min(G, axis=1) < 0.0  # (M, N): d beats c at some corner, so it may cut
+    cuts[np.arange(M), np.broadcast_to(c, (M,))] = False
     for d in range(N):
-        if d == c:
-            continue
         rows = np.flatnonzero(cuts[:, d] & (cnt >= 3))
         if rows.size == 0:
             continue
@@ -140,7 +149,7 @@ def clip_polygons(G: np.ndarray, c: int) -> tuple[np.ndarray, np.ndarray, np.nda
     return lam, cnt, side
 
 
-def owner_polygons(K: np.ndarray) -> list[Polygons]:
+def owner_polygons(K: np.ndarray) -> Polygons:
     """The nonempty pieces of every pursuer in the mixed triangles.
 
     Parameters
@@ -150,22 +159,15 @@ def owner_polygons(K: np.ndarray) -> list[Polygons]:
 
     Returns
     -------
-    list of Polygons
-        One entry per pursuer that may own a piece (in increasing order;
-        possibly with no rows).
+    Polygons
+        One row per nonempty piece, sorted by pursuer, then by triangle.
     """
     N = K.shape[2]
-    polys = []
     # the region of c can be nonempty only if c beats each d at some corner
     best = np.max(K[:, :, :, None] - K[:, :, None, :], axis=1)  # (M, c, d)
     best[:, np.arange(N), np.arange(N)] = 1.0
-    cand_all = np.all(best > 0.0, axis=2)  # (M, c)
-    for c in range(N):
-        idx = np.flatnonzero(cand_all[:, c])
-        if idx.size == 0:
-            continue
-        G = K[idx, :, c : c + 1] - K[idx]  # kappa_c - kappa_d at corners
-        lam, cnt, side = clip_polygons(G, c)
-        keep = cnt >= 3
-        polys.append(Polygons(c, idx[keep], lam[keep], cnt[keep], side[keep]))
-    return polys
+    c, idx = np.nonzero(np.all(best > 0.0, axis=2).T)  # sorted by pursuer, then triangle
+    G = K[idx, :, c][:, :, None] - K[idx]  # kappa_c - kappa_d at corners
+    lam, cnt, side = clip_polygons(G, c)
+    keep = cnt >= 3
+    return Polygons(c[keep], idx[keep], lam[keep], cnt[keep], side[keep])

@@ -53,13 +53,12 @@ JUNCTION_FD_STEP = 1e-6
 class CutVertices(NamedTuple):
     """Polygon vertices of one kind (edge crossings or triple junctions), one per row.
 
-    ``poly``, ``row``, ``col`` locate the vertex (``polys[poly].lam[row, col]``),
+    ``row``, ``col`` locate the vertex (``polys.lam[row, col]``),
     ``tri`` is its triangle (row of the mixed triangles), ``prev`` and
     ``label`` the labels of the polygon sides ending and starting there,
     ``owner`` the polygon's pursuer and ``lam`` (k, 3) its barycentric point.
     """
 
-    poly: np.ndarray
     row: np.ndarray
     col: np.ndarray
     tri: np.ndarray
@@ -128,26 +127,18 @@ def parabola_root(xs: list[np.ndarray], ys: list[np.ndarray], s: np.ndarray) -> 
     return s
 
 
-def _cut_vertices(polys: list[Polygons], N: int) -> tuple[CutVertices, CutVertices]:
+def _cut_vertices(polys: Polygons, N: int) -> tuple[CutVertices, CutVertices]:
     """The cut vertices of all pieces, to be moved: edge crossings and triple junctions."""
-    found: dict[str, list[tuple[np.ndarray, ...]]] = {"edge": [], "junc": []}
-    for p, poly in enumerate(polys):
-        lam, cnt, side = poly.lam, poly.cnt, poly.side
-        ar = np.arange(lam.shape[1])
-        valid = ar[None, :] < cnt[:, None]
-        prev = side[np.arange(len(poly.rows))[:, None], np.where(ar == 0, cnt[:, None] - 1, ar - 1)]
-        fresh = valid & (lam.max(axis=2) != 1.0)
-        for kind, mask in (
-            ("edge", fresh & ((prev >= N) != (side >= N))),
-            ("junc", fresh & (prev < N) & (side < N)),
-        ):
-            i, j = np.nonzero(mask)
-            owner = np.full(i.size, poly.owner)
-            found[kind].append(
-                (np.full(i.size, p), i, j, poly.rows[i], prev[i, j], side[i, j], owner, lam[i, j])
-            )
-    edge, junc = (CutVertices(*(np.concatenate(x) for x in zip(*found[k]))) for k in ("edge", "junc"))
-    return edge, junc
+    lam, cnt, side = polys.lam, polys.cnt, polys.side
+    ar = np.arange(lam.shape[1])
+    valid = ar[None, :] < cnt[:, None]
+    prev = side[np.arange(len(polys.rows))[:, None], np.where(ar == 0, cnt[:, None] - 1, ar - 1)]
+    fresh = valid & (lam.max(axis=2) != 1.0)
+    out = []
+    for mask in (fresh & ((prev >= N) != (side >= N)), fresh & (prev < N) & (side < N)):
+        i, j = np.nonzero(mask)
+        out.append(CutVertices(i, j, polys.rows[i], prev[i, j], side[i, j], polys.owner[i], lam[i, j]))
+    return out[0], out[1]
 
 
 def _edge_roots(v: CutVertices, mixed: MixedTriangles, N: int, quadratic: bool) -> EdgeRoots:
@@ -228,29 +219,23 @@ def _iterate(
 
 
 def _write_back(
-    polys: list[Polygons], ev: CutVertices, edge: EdgeRoots, jv: CutVertices, junc: Junctions
-) -> list[Polygons]:
+    polys: Polygons, ev: CutVertices, edge: EdgeRoots, jv: CutVertices, junc: Junctions
+) -> Polygons:
     """The polygons with their cut vertices replaced by the moved ones."""
     s, lam = edge.s[edge.inverse], junc.lam[junc.inverse]
-    ka, kb, lo_first = edge.ka, edge.kb, edge.lo_first
-    out = []
-    for q, poly in enumerate(polys):
-        plam = poly.lam.copy()
-        sel = ev.poly == q
-        new = np.zeros((np.count_nonzero(sel), 3))
-        rr = np.arange(len(new))
-        new[rr, ka[sel]] = np.where(lo_first[sel], 1.0 - s[sel], s[sel])
-        new[rr, kb[sel]] = np.where(lo_first[sel], s[sel], 1.0 - s[sel])
-        plam[ev.row[sel], ev.col[sel]] = new
-        sel = jv.poly == q
-        plam[jv.row[sel], jv.col[sel]] = lam[sel]
-        out.append(poly._replace(lam=plam))
-    return out
+    plam = polys.lam.copy()
+    new = np.zeros((len(s), 3))
+    rr = np.arange(len(new))
+    new[rr, edge.ka] = np.where(edge.lo_first, 1.0 - s, s)
+    new[rr, edge.kb] = np.where(edge.lo_first, s, 1.0 - s)
+    plam[ev.row, ev.col] = new
+    plam[jv.row, jv.col] = lam
+    return polys._replace(lam=plam)
 
 
 def place_crossings(
-    bundle: NormalBundle, mixed: MixedTriangles, polys: list[Polygons], quadratic: bool
-) -> list[Polygons]:
+    bundle: NormalBundle, mixed: MixedTriangles, polys: Polygons, quadratic: bool
+) -> Polygons:
     """The pieces with their cut vertices on the true ownership curves (module notes).
 
     Parameters
@@ -260,7 +245,7 @@ def place_crossings(
     mixed : MixedTriangles
         The triangles the pieces lie in, with the exact ``kappa`` at their
         corners (and edge midpoints when ``quadratic``).
-    polys : list of Polygons
+    polys : Polygons
         The pieces of the linear cut (:func:`pursuit.cell3d.clipping.owner_polygons`).
     quadratic : bool
         Whether the edge midpoints are base nodes (quadratic triangles).

@@ -1,7 +1,7 @@
 """Fan triangulation of the ownership pieces, with the nodes of quadratic triangles.
 
 Each clipped polygon (:mod:`pursuit.cell3d.clipping`) is fanned from its
-first vertex.  Corners that are icosphere vertices keep their index; the
+first vertex, all polygons at once.  Corners that are icosphere vertices keep their index; the
 other vertices become new nodes, collected as barycentric points of their
 parent triangle and evaluated in one batch later.  For quadratic triangles
 every polygon side and fan diagonal also gets its midpoint (in ``u``) as a
@@ -54,8 +54,8 @@ class FanMesh(NamedTuple):
     parent: list[np.ndarray]
 
 
-def _vertex_ids(poly: Polygons, tris: np.ndarray, offset: int) -> tuple[np.ndarray, NewNodes]:
-    """Node index of every polygon vertex (M, L) (-1 past the end) and the new nodes."""
+def _vertex_ids(poly: Polygons, tris: np.ndarray, offset: int) -> tuple[np.ndarray, np.ndarray, NewNodes]:
+    """Node index of every polygon vertex (M, L) (-1 past the end), where the new nodes are, the new nodes."""
     idx, lam, cnt = poly.rows, poly.lam, poly.cnt
     M, L = lam.shape[:2]
     is_corner = lam.max(axis=2) == 1.0
@@ -63,11 +63,10 @@ def _vertex_ids(poly: Polygons, tris: np.ndarray, offset: int) -> tuple[np.ndarr
     valid = np.arange(L)[None, :] < cnt[:, None]
     fresh = valid & ~is_corner
     vid = np.where(is_corner, corner_id, -1)
-    vid[fresh] = offset + np.arange(np.count_nonzero(fresh))
-    nodes = NewNodes(
-        lam[fresh], np.repeat(idx, np.count_nonzero(fresh, axis=1)), np.full(np.count_nonzero(fresh), -1)
-    )
-    return vid, nodes
+    nf = np.count_nonzero(fresh)
+    vid[fresh] = offset + np.arange(nf)
+    nodes = NewNodes(lam[fresh], np.repeat(idx, np.count_nonzero(fresh, axis=1)), np.full(nf, -1))
+    return vid, fresh, nodes
 
 
 def _midpoint_ids(poly: Polygons, N: int, offset: int) -> tuple[np.ndarray, np.ndarray, list[NewNodes]]:
@@ -87,7 +86,8 @@ def _midpoint_ids(poly: Polygons, N: int, offset: int) -> tuple[np.ndarray, np.n
     rows = np.broadcast_to(idx[:, None], (M, L))
     # the midpoint of a piece of the cut c = d must lie on the true
     # crease too: tag it with the pair (lo * N + hi) for the correction
-    crease = np.where(side < N, np.minimum(side, c) * N + np.maximum(side, c), -1)
+    cc = c[:, None]
+    crease = np.where(side < N, np.minimum(side, cc) * N + np.maximum(side, cc), -1)
     nodes = [
         NewNodes(0.5 * (lam + lam[r2, nxt])[side_ok], rows[side_ok], crease[side_ok]),
         NewNodes(0.5 * (lam[:, :1] + lam)[diag_ok], rows[diag_ok], np.full(nd, -1)),
@@ -101,7 +101,7 @@ def _fan_elements(
     """Fan triangles ``(0, k, k+1)`` (with their midpoint nodes when ``mids``) and their polygons."""
     L = vid.shape[1]
     out, which = [], []
-    for k in range(1, L - 1):
+    for k in range(1, int(cnt.max(initial=0)) - 1):
         ok = k + 1 < cnt
         which.append(np.flatnonzero(ok))
         cols = [vid[ok, 0], vid[ok, k], vid[ok, k + 1]]
@@ -117,13 +117,13 @@ def _fan_elements(
     return out, which
 
 
-def fan_triangulate(polys: list[Polygons], tris: np.ndarray, N: int, offset: int, quadratic: bool) -> FanMesh:
+def fan_triangulate(poly: Polygons, tris: np.ndarray, N: int, offset: int, quadratic: bool) -> FanMesh:
     """Triangles of all pieces, each as 3 corners or 6 nodes (corners, midpoints of 01, 12, 20).
 
     Parameters
     ----------
-    polys : list of Polygons
-        The pieces.
+    poly : Polygons
+        The pieces (sorted by pursuer).
     tris : ndarray of int, shape (M, 3)
         Corners of the mixed triangles (the pieces' ``rows`` index them).
     N : int
@@ -132,20 +132,33 @@ def fan_triangulate(polys: list[Polygons], tris: np.ndarray, N: int, offset: int
         Index of the first new node (the number of base nodes).
     quadratic : bool
         Add the midpoint nodes of quadratic triangles.
+
+    Notes
+    -----
+    All pieces are done at once; the elements and the new nodes are then
+    put in pursuer order (for each pursuer: its vertices, side midpoints,
+    diagonal midpoints; its elements fan by fan), the order of meshing the
+    pursuers one by one.
     """
-    fan = FanMesh([], [], [], [])
-    for poly in polys:
-        vid, nodes = _vertex_ids(poly, tris, offset)
-        offset += len(nodes.lam)
-        fan.nodes.append(nodes)
-        mids = None
-        if quadratic:
-            side_id, diag_id, mid_nodes = _midpoint_ids(poly, N, offset)
-            offset += sum(len(m.lam) for m in mid_nodes)
-            fan.nodes.extend(mid_nodes)
-            mids = (side_id, diag_id)
-        elems, which = _fan_elements(vid, poly.cnt, mids)
-        fan.elems.extend(elems)
-        fan.parent.extend(poly.rows[w] for w in which)
-        fan.owner.extend(np.full(len(e), poly.owner) for e in elems)
-    return fan
+    vid, fresh, nodes = _vertex_ids(poly, tris, offset)
+    chunks = [nodes]
+    owners = [poly.owner[np.nonzero(fresh)[0]]]
+    mids = None
+    if quadratic:
+        side_id, diag_id, mid_nodes = _midpoint_ids(poly, N, offset + len(nodes.lam))
+        ar = np.arange(vid.shape[1])[None, :]
+        own = np.broadcast_to(poly.owner[:, None], vid.shape)
+        owners += [own[ar < poly.cnt[:, None]], own[(ar >= 2) & (ar <= poly.cnt[:, None] - 2)]]
+        chunks.extend(mid_nodes)
+        mids = (side_id, diag_id)
+    # the new nodes in pursuer order (stable: its vertices, side midpoints, diagonal midpoints)
+    order = np.argsort(np.concatenate(owners), kind="stable")
+    renumber = np.concatenate([np.arange(offset), np.empty_like(order)])
+    renumber[offset + order] = offset + np.arange(len(order))
+    elems, which = _fan_elements(vid, poly.cnt, mids)
+    E = renumber[np.concatenate(elems)] if elems else np.empty((0, 6 if quadratic else 3), dtype=int)
+    W = np.concatenate(which) if which else np.empty(0, dtype=int)
+    eorder = np.argsort(poly.owner[W], kind="stable")  # fan by fan within each pursuer
+    W = W[eorder]
+    new = NewNodes(*(np.concatenate([getattr(c, f) for c in chunks])[order] for f in NewNodes._fields))
+    return FanMesh([E[eorder]], [poly.owner[W]], [new], [poly.rows[W]])

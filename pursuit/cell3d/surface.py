@@ -138,7 +138,7 @@ def mesh_surface(
     N = base.kappa.shape[1]
     polys = owner_polygons(mixed.kappa[mixed.tris])
     exact = exact_crossings and bundle.radius > 0.0
-    if exact and polys:
+    if exact and len(polys.rows):
         polys = place_crossings(bundle, mixed, polys, quadratic)
     fan = fan_triangulate(polys, mixed.tris, N, len(base.owner), quadratic)
     extra = _new_nodes(bundle, mixed, fan.nodes, quadratic and exact)
