@@ -12,7 +12,14 @@ from setmem import Ellipsoid
 
 from .errors import InvalidConfigurationError
 
-__all__ = ["COINCIDENT_RTOL", "INSIDE_RTOL", "check_distinct", "checked_pursuers", "inside_or_on"]
+__all__ = [
+    "COINCIDENT_RTOL",
+    "INSIDE_RTOL",
+    "check_distinct",
+    "checked_pursuers",
+    "inside_or_on",
+    "split_outside",
+]
 
 #: A pursuer whose gauge ``sqrt((p-mu)^T Sigma^-1 (p-mu))`` is at most ``1 + INSIDE_RTOL``
 #: is inside or on the estimate: it imposes no constraint (for ``p`` in ``E``,
@@ -24,18 +31,37 @@ COINCIDENT_RTOL = 1e-12
 DISTINCT_PAIRS_MAX = 64
 
 
-def inside_or_on(estimate: Ellipsoid, P: np.ndarray) -> np.ndarray:
+def inside_or_on(estimate: Ellipsoid, P: np.ndarray, offsets: np.ndarray | None = None) -> np.ndarray:
     """Rows of ``P`` (m, d) inside or on ``estimate``: gauge^2 <= 1 + INSIDE_RTOL, shape (m,).
 
     Works in the eigenbasis so that degenerate shapes are handled: a point
-    off the affine hull (beyond round-off) is outside.
+    off the affine hull (beyond round-off) is outside.  ``offsets``: ``P -
+    center`` if the caller has it already.
     """
     w, V = estimate.eig  # cached on the estimate
-    Z = (P - estimate.center) @ V
+    Z = (P - estimate.center if offsets is None else offsets) @ V
     if w[0] > 0:  # full rank (the common case): no affine hull to leave
         return (Z * Z / w).sum(axis=1) <= 1.0 + INSIDE_RTOL
     g = estimate.gauge(P)  # inf off the affine hull of a flat estimate
     return g * g <= 1.0 + INSIDE_RTOL
+
+
+def split_outside(
+    estimate: Ellipsoid, P: np.ndarray, known: tuple[np.ndarray, float] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Which pursuers ``P`` are inside or on ``estimate`` (read-only bools) and the indices of the others.
+
+    Raises (:func:`check_distinct`) if two of those outside coincide.
+    ``known``: ``(P - center, max |P - center|)`` if the caller has them.
+    """
+    inside = inside_or_on(estimate, P, None if known is None else known[0])
+    inside.flags.writeable = False
+    outside = np.flatnonzero(~inside)
+    if known is not None and outside.size == P.shape[0]:  # the common case: the offsets' own size
+        check_distinct(P, outside, estimate, known[1])
+    else:
+        check_distinct(P[outside], outside, estimate)
+    return inside, outside
 
 
 @functools.lru_cache(maxsize=64)
@@ -64,16 +90,19 @@ def checked_pursuers(estimate: Ellipsoid, pursuers: Any) -> np.ndarray:
     return P
 
 
-def check_distinct(P: np.ndarray, index: np.ndarray, estimate: Ellipsoid) -> None:
+def check_distinct(P: np.ndarray, index: np.ndarray, estimate: Ellipsoid, far: float | None = None) -> None:
     """Raise if two of the pursuers ``P`` (the original ``index``) coincide.
 
     Up to :data:`DISTINCT_PAIRS_MAX` pursuers all ``N (N - 1) / 2`` distances
     are compared; above, a k-d tree lists the candidate pairs (those within
     twice the tolerance) in ``O(N log N)``, with the same first-pair message.
+    ``far``: ``max |P - center|`` if the caller has it already.
     """
     if P.shape[0] < 2:
         return
-    size = float(np.abs(P - estimate.center).max()) + float(np.sqrt(max(estimate.eig[0][-1], 0.0)))
+    if far is None:
+        far = float(np.abs(P - estimate.center).max())
+    size = far + float(np.sqrt(max(estimate.eig[0][-1], 0.0)))
     if P.shape[0] <= DISTINCT_PAIRS_MAX:
         i, j = _pairs(P.shape[0])  # the pairwise distances, vectorised
     else:

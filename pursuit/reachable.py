@@ -20,7 +20,7 @@ import numpy as np
 
 from setmem import Ellipsoid
 
-from ._pursuers import COINCIDENT_RTOL, INSIDE_RTOL, check_distinct, checked_pursuers, inside_or_on
+from ._pursuers import COINCIDENT_RTOL, INSIDE_RTOL, checked_pursuers, split_outside
 from .arena import Arena
 from .cell2d import Cell2D
 from .cell3d import Cell3D
@@ -48,9 +48,12 @@ class _Frame:
     exponent: int = 0
 
     @classmethod
-    def of(cls, estimate: Ellipsoid, P: np.ndarray) -> _Frame:
+    def of(cls, estimate: Ellipsoid, P: np.ndarray, far: float | None = None) -> _Frame:
+        """The frame of ``estimate`` and pursuers ``P``; ``far`` is ``max |P - mu|`` if already known."""
         mu = estimate.center
-        spread = max(float(np.abs(P - mu).max(initial=0.0)), float(np.sqrt(max(estimate.eig[0][-1], 0.0))))
+        if far is None:
+            far = float(np.abs(P - mu).max(initial=0.0))
+        spread = max(far, float(np.sqrt(max(estimate.eig[0][-1], 0.0))))
         centre = float(np.abs(mu).max())
         lo, hi = 2.0**-SCALE_EXPONENT, 2.0**SCALE_EXPONENT
         if lo <= spread <= hi and centre <= hi:
@@ -170,13 +173,12 @@ class SafeReachableSet:
             raise TypeError(f"estimate must be a setmem.Ellipsoid, got {type(estimate).__name__}")
         P = checked_pursuers(estimate, pursuers)
         _check_arena(arena, estimate.dim)
-        frame = _Frame.of(estimate, P)
+        offsets = P - estimate.center  # once: the frame's spread, the inside and coincidence tests
+        far = float(np.abs(offsets).max(initial=0.0))
+        frame = _Frame.of(estimate, P, far)
         local = frame.estimate(estimate)
         P_local = frame.points_in(P)
-        inside = inside_or_on(local, P_local)
-        inside.flags.writeable = False
-        outside = np.flatnonzero(~inside)
-        check_distinct(P_local[outside], outside, local)
+        inside, outside = split_outside(local, P_local, (offsets, far) if frame.identity else None)
         if estimate.dim == 2 and outside.size > PREFILTER_MIN:
             # only the pursuers that can own a piece enter the exact computation (proof:
             # pursuit.prefilter; the walls only cut pieces off, so it holds in an arena too)

@@ -43,6 +43,7 @@ import numpy as np
 from setmem import rank_tolerance
 
 from .dd import exact_det
+from .secular import closest_in_python
 
 __all__ = ["Boundary", "EllipseBoundary", "Frames", "SegmentBoundary", "boundary_of"]
 
@@ -50,6 +51,8 @@ __all__ = ["Boundary", "EllipseBoundary", "Frames", "SegmentBoundary", "boundary
 _PLUS_MINUS = np.array([1.0, -1.0])
 #: Newton steps of the secular equation of a closest point (monotone, quadratic).
 _SECULAR_MAX_ITER = 60
+#: Up to this many closest points the iteration runs in plain Python (numpy's calls cost more).
+_SECULAR_PYTHON = 16
 #: The junctions of a smooth closed arc: only its start ``T = 0``.
 _ONE_JUNCTION = np.array([0.0])
 _ONE_JUNCTION.flags.writeable = False
@@ -217,14 +220,14 @@ class EllipseBoundary:
         Z = 0.5 * (dP * dP - complex(sxx - syy, 2.0 * sxy))
         A = 0.5 * ((dP * dP.conj()).real - (sxx + syy))
         gam = np.arctan2(Z.imag, Z.real)
-        beta = np.arccos(np.clip(-A / np.maximum(np.abs(Z), 1e-300), -1.0, 1.0))
+        # np.clip(., -1, 1) as two ufuncs (the same values, NaN included; clip's wrapper costs more)
+        beta = np.arccos(np.minimum(np.maximum(-A / np.maximum(np.abs(Z), 1e-300), -1.0), 1.0))
         # roots 2 phi = gam +- beta (mod 2 pi); x = phi - theta0 in the eigenframe
         x = 0.5 * (gam[:, None] + beta[:, None] * _PLUS_MINUS) - self.theta0
         # psi from phi: tan(psi) = tan(phi - theta0) / k, same quadrant (k > 0);
         # the roots phi + pi give psi + pi
         psi = np.arctan2(np.sin(x) * (1.0 / self.k), np.cos(x)).ravel()
-        owner = np.arange(P.shape[0]).repeat(2)
-        return np.concatenate([psi, psi + math.pi]), np.concatenate([owner, owner])
+        return np.concatenate([psi, psi + math.pi]), _endpoint_owners(P.shape[0])
 
     def closest_parameters(self, dP: np.ndarray) -> np.ndarray:
         """``psi`` of the closest points of E to ``mu + dP`` (K,), all outside E.
@@ -239,6 +242,11 @@ class EllipseBoundary:
         x = dP * self.rot0.conjugate()
         if self.lam[0] == 0.0:  # a point: T is the absolute normal angle
             return np.angle(dP)
+        if x.size <= _SECULAR_PYTHON:
+            try:
+                return closest_in_python(self.lam, self.k, x, _SECULAR_MAX_ITER)
+            except ZeroDivisionError:  # x = 0 (a point at mu, never outside E): as numpy does
+                pass
         l1, l2 = self.lam
         c1, c2 = l1 * x.real**2, l2 * x.imag**2
         t = np.maximum(np.maximum(np.sqrt(c1) - l1, np.sqrt(c2) - l2), 0.0)
@@ -347,6 +355,15 @@ class SegmentBoundary:
         cap_minus = j2 + np.mod(np.angle((x + L) * -1j), 2.0 * math.pi)
         flat = np.where(h > 0.0, j1 + (L - s), j3 + (s + L))
         return np.where(s >= L, cap_plus, np.where(s <= -L, cap_minus, flat))
+
+
+@functools.lru_cache(maxsize=64)
+def _endpoint_owners(n: int) -> np.ndarray:
+    """The pursuers of an ellipse's ``4 n`` validity endpoints: ``[0, 0, 1, 1, ..] * 2`` (read-only)."""
+    owner = np.arange(n).repeat(2)
+    out = np.concatenate([owner, owner])
+    out.flags.writeable = False
+    return out
 
 
 def boundary_of(center: np.ndarray, shape: np.ndarray) -> EllipseBoundary | SegmentBoundary:

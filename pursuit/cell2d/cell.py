@@ -12,10 +12,11 @@ from ..cells import BoundaryMesh, BoundaryPiece, FluxMethod, check_flux_method
 from ..errors import UnboundedCellError
 from .boundary import boundary_of
 from .integrands import center_flux_explicit, center_flux_implicit, flux_terms, green_area, ray_strip_area
-from .ownership import SCAN_POINTS, Arcs, Brackets, brackets, certify, exact_arcs
+from .ownership import SCAN_POINTS, Arcs, Brackets, brackets, certify
 from .polepieces import closing_terms
 from .quadrature import GAUSS_NODES, MIN_SUBINTERVALS, Nodes, Poles, fused_nodes, initial_nodes, refined
 from .rays import Rays
+from .roots import exact_arcs
 from .search import complete_samples, count_changes, sample_brackets, sorted_samples
 from .walled import ArenaCut, Pieces, sample_pieces, walled_boundary
 from .walls import walled_certify

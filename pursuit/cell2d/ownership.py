@@ -15,9 +15,9 @@ the samples that find it),
 started from the root of the cubic Hermite interpolant of the scan
 (:func:`brackets`) and refined by a vectorised, bracket-safeguarded Newton
 iteration on ``kappa_a - kappa_b`` with analytic derivatives
-(:func:`refine_roots`), so every piece is exact up to round-off.  A sliver
-owned by a third pursuer at a root is detected and split off
-(:func:`exact_arcs`).  The period is then cut at the breakpoints and the
+(:func:`pursuit.cell2d.roots.refine_roots`), so every piece is exact up to
+round-off.  A sliver owned by a third pursuer at a root is detected and split
+off (:func:`pursuit.cell2d.roots.exact_arcs`).  The period is then cut at the breakpoints and the
 arc junctions into :class:`Arcs`.
 """
 
@@ -41,8 +41,6 @@ __all__ = [
     "certificate_samples",
     "certify",
     "converged_step",
-    "exact_arcs",
-    "no_sliver",
     "quiet_ratio",
 ]
 
@@ -124,8 +122,8 @@ def certify(
     their pursuers.
     """
     bnd = rays.boundary
-    dP = rays.pursuers - bnd.mu
-    scale = float(np.abs(dP).max()) + bnd.size
+    dP = rays.offsets  # p_i - mu, cached on the rays (so is their scale, used again by exact_gaps)
+    scale = rays.scale
     Tv, own = bnd.validity_endpoints(P, dP)
     scan, (T, K, dK), Kc = certificate_samples(rays, Tv, own, scan_points)
     rows = np.arange(Tv.size)
@@ -195,15 +193,29 @@ def brackets(scan: Scan, period: float) -> Brackets:
     j[j == owner.size] = 0
     lo = scan.T[change]
     hi = lo + period / owner.size
-    oa, ob = owner[change], owner[j]
-    flo = K[change, oa] - K[change, ob]
-    fhi = K[j, oa] - K[j, ob]
-    x0 = hermite_guess(lo, hi, flo, fhi, dK[change, oa] - dK[change, ob], dK[j, oa] - dK[j, ob])
-    return Brackets(lo, hi, x0, oa, ob, flo, fhi, int(owner[0]))
+    # the few brackets' values in plain Python (the same differences as the vectorised form)
+    rows = np.concatenate([change, j])
+    oa, ob = owner[change], nxt[change]
+    Kr, dKr, a_l, b_l = K[rows].tolist(), dK[rows].tolist(), oa.tolist(), ob.tolist()
+    nb = len(a_l)
+    flo, fhi, dlo, dhi = [], [], [], []
+    for k, (a, b) in enumerate(zip(a_l, b_l)):
+        K0, K1, d0, d1 = Kr[k], Kr[nb + k], dKr[k], dKr[nb + k]
+        flo.append(K0[a] - K0[b])
+        fhi.append(K1[a] - K1[b])
+        dlo.append(d0[a] - d0[b])
+        dhi.append(d1[a] - d1[b])
+    x0 = hermite_guess(lo.tolist(), hi.tolist(), flo, fhi, dlo, dhi)
+    return Brackets(lo, hi, x0, oa, ob, np.array(flo), np.array(fhi), int(owner[0]))
 
 
 def hermite_guess(
-    lo: np.ndarray, hi: np.ndarray, flo: np.ndarray, fhi: np.ndarray, dlo: np.ndarray, dhi: np.ndarray
+    lo: np.ndarray | list[float],
+    hi: np.ndarray | list[float],
+    flo: np.ndarray | list[float],
+    fhi: np.ndarray | list[float],
+    dlo: np.ndarray | list[float],
+    dhi: np.ndarray | list[float],
 ) -> np.ndarray:
     """Root of the cubic Hermite interpolant of ``f`` on each bracket, shape (K,).
 
@@ -214,9 +226,8 @@ def hermite_guess(
     guess needs no accuracy guarantee (:func:`refine_roots` is safeguarded).
     """
     out = []
-    for a, b, y0, y1, g0, g1 in zip(
-        lo.tolist(), hi.tolist(), flo.tolist(), fhi.tolist(), dlo.tolist(), dhi.tolist()
-    ):
+    cols = [x.tolist() if isinstance(x, np.ndarray) else x for x in (lo, hi, flo, fhi, dlo, dhi)]
+    for a, b, y0, y1, g0, g1 in zip(*cols):
         h = b - a
         d0, d1 = g0 * h, g1 * h
         # H(s) = y0 + d0 s + c2 s^2 + c3 s^3 on s in [0, 1]
@@ -256,66 +267,6 @@ def converged_step(
     return (h <= tol) & (h * np.abs(dka) <= tol_ell * np.abs(ka)) & (h * np.abs(dkb) <= tol_ell * np.abs(kb))
 
 
-def refine_roots(rays: Rays, br: Brackets) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Roots of ``f = kappa_oa - kappa_ob`` bracketed in ``[lo, hi]`` of ``br``, shape (K,).
-
-    Newton's method with the analytic ``df/dT`` from the guesses ``br.x0``
-    (the midpoint where a guess is outside its bracket), safeguarded by
-    bisection (vectorised over all brackets).  A Newton step below
-    ``ROOT_STEP_TOL`` (scaled down for a bracket narrower than the scan
-    spacing, whose ``f`` varies on that smaller scale) ends the iteration.
-
-    Returns
-    -------
-    root : ndarray, shape (K,)
-    x_last, K_last : ndarray, shapes (K,) and (K, N)
-        The last point evaluated (within ``ROOT_STEP_TOL`` of the root
-        unless the bracket collapsed) and every pursuer's ``kappa`` there,
-        for the sliver check without another evaluation.
-    """
-    lo, hi, ia, ib, flo, fhi = br.lo, br.hi, br.oa, br.ob, br.flo, br.fhi
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x = np.where((br.x0 > lo) & (br.x0 < hi), br.x0, 0.5 * (lo + hi))  # NaN fails the test
-        # whether f > 0 on the lo side of the sign change; a tie exactly at a scan sample makes f = 0
-        # at one end, and then only the other end's sign tells (flo = 0 read as "f < 0 at lo" sent
-        # the bisection to hi: a whole scan interval given to the wrong owner)
-        pos = (flo > 0.0) | (fhi < 0.0)
-        idx = np.arange(x.size)
-        # brackets narrower than the scan spacing hold features of their own, smaller scale
-        bnd = rays.boundary
-        step_tol = ROOT_STEP_TOL * bnd.resolution * np.minimum(1.0, (hi - lo) * (SCAN_POINTS / bnd.period))
-        for _ in range(_ROOT_MAX_ITER):
-            K, dK = rays.kappa_slope(x)
-            f = K[idx, ia] - K[idx, ib]
-            # keep the sign change inside [lo, hi]
-            same = (f > 0.0) == pos
-            lo = np.where(same, x, lo)
-            hi = np.where(same, hi, x)
-            new = x - f / (dK[idx, ia] - dK[idx, ib])
-            out = ~((new >= lo) & (new <= hi))
-            new = np.where(out, 0.5 * (lo + hi), new)
-            # quadratic convergence: after a Newton step of size h the error is ~h^2
-            h = np.abs(new - x)
-            small = (h <= step_tol) & converged_step(h, bnd, K[idx, ia], dK[idx, ia], K[idx, ib], dK[idx, ib])
-            done = small & ~out | (hi - lo <= ROOT_XTOL) | (f == 0.0)
-            if done.all():
-                return new, x, K
-            x = new
-    return x, x, rays.kappa(x)
-
-
-def no_sliver(Kx: np.ndarray, oa: np.ndarray, ob: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """True where no third pursuer beats both ``oa`` and ``ob`` in ``Kx`` (K, N), and the winner.
-
-    ``Kx`` is evaluated near (within ``ROOT_STEP_TOL`` of) the root, so
-    the better of ``oa`` and ``ob`` is the reference, not ``oa``.
-    """
-    best = np.argmax(Kx, axis=1)
-    idx = np.arange(best.size)
-    kab = np.maximum(Kx[idx, oa], Kx[idx, ob])
-    return Kx[idx, best] <= kab + 1e-12 * np.abs(kab), best
-
-
 def assemble_arcs(
     roots: np.ndarray, right: np.ndarray, owner0: int, period: float, junctions: np.ndarray
 ) -> Arcs:
@@ -339,52 +290,3 @@ def assemble_arcs(
         # bisect_right - 1 == -1 wraps to the last breakpoint
         np.array([pairs[bisect.bisect_right(rts, cuts[i]) - 1][1] for i in keep], dtype=int),
     )
-
-
-def exact_arcs(rays: Rays, br: Brackets) -> Arcs:
-    """Arcs covering one period with breakpoints refined to round-off, split at junctions.
-
-    If a third pursuer beats both owners near a root it owns a sliver: the
-    bracket is split there into one for (left owner, third) and one for
-    (third, right owner), and those are refined in the next round.
-    """
-    roots, right = [np.empty(0)], [np.empty(0, dtype=int)]
-    for _ in range(_SLIVER_ROUNDS):
-        if br.lo.size == 0:
-            break
-        x, xs, Kx = refine_roots(rays, br)
-        ok, best = no_sliver(Kx, br.oa, br.ob)
-        if ok.all():
-            roots.append(x)
-            right.append(br.ob)
-            break
-        roots.append(x[ok])
-        right.append(br.ob[ok])
-        br = _split_at_slivers(rays, br, ~ok, best, xs, Kx)
-    bnd = rays.boundary
-    return assemble_arcs(np.concatenate(roots), np.concatenate(right), br.owner0, bnd.period, bnd.junctions)
-
-
-def _split_at_slivers(
-    rays: Rays, br: Brackets, bad: np.ndarray, best: np.ndarray, xs: np.ndarray, Kx: np.ndarray
-) -> Brackets:
-    """Brackets ``[lo, xs]`` for ``(a, c)`` and ``[xs, hi]`` for ``(c, b)`` where ``c`` beats both at ``xs``.
-
-    Their starting guesses are the secant roots.
-    """
-    c = best[bad]
-    xs = xs[bad]
-    lo, hi, oa, ob = (
-        np.concatenate([br.lo[bad], xs]),
-        np.concatenate([xs, br.hi[bad]]),
-        np.concatenate([br.oa[bad], c]),
-        np.concatenate([c, br.ob[bad]]),
-    )
-    Ke = rays.kappa(np.concatenate([lo[: c.size], hi[c.size :]]))
-    fx = Kx[bad, oa[: c.size]] - Kx[bad, c]  # < 0
-    j = np.arange(c.size)
-    flo = np.concatenate([Ke[j, oa[: c.size]] - Ke[j, c], Kx[bad, c] - Kx[bad, ob[c.size :]]])
-    fhi = np.concatenate([fx, Ke[j + c.size, c] - Ke[j + c.size, ob[c.size :]]])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x0 = lo - flo * (hi - lo) / (fhi - flo)
-    return Brackets(lo, hi, x0, oa, ob, flo, fhi, br.owner0)

@@ -34,7 +34,8 @@ import numpy as np
 
 from ..errors import QuadratureWarning
 from .boundary import Frames
-from .ownership import Arcs, Brackets, assemble_arcs, converged_step, no_sliver, quiet_ratio
+from .fusedsteps import fused_steps
+from .ownership import Arcs, Brackets, assemble_arcs
 from .polepieces import graded_cuts, green_without_b
 from .rays import Rays
 
@@ -185,18 +186,31 @@ def _pole_gaps(arcs: Arcs, period: float, poles: Poles | None) -> list[tuple[flo
     """Per piece the distances from its start back and from its end on to its owner's nearest pole.
 
     A distance that is not close (:func:`split_arcs`) is ``inf``; None when none is (the common case).
+    Plain Python over each piece's own owner's poles (a few per pursuer): another owner's pole
+    is never close (the distances are ``mod period``, the threshold at most ``POLE_ATOL`` of it).
     """
     if poles is None or poles.T.size == 0:
         return None
-    near = np.minimum(POLE_GAP * (arcs.hi - arcs.lo), POLE_ATOL * period)[None, :]
-    other = (poles.owner[:, None] != arcs.owner[None, :]) * period  # pushes other owners' poles out of reach
-    after = np.mod(poles.T[:, None] - arcs.hi[None, :], period) + other  # (V, K)
-    before = np.mod(arcs.lo[None, :] - poles.T[:, None], period) + other
-    if not ((after < near).any() or (before < near).any()):
-        return None
-    after = np.where(after < near, after, np.inf).min(axis=0)
-    before = np.where(before < near, before, np.inf).min(axis=0)
-    return list(zip(before.tolist(), after.tolist()))
+    by_owner: dict[int, list[float]] = {}
+    for t, o in zip(poles.T.tolist(), poles.owner.tolist()):
+        by_owner.setdefault(o, []).append(t)
+    atol = POLE_ATOL * period
+    out = []
+    close = False
+    inf = math.inf
+    for start, stop, o in zip(arcs.lo.tolist(), arcs.hi.tolist(), arcs.owner.tolist()):
+        near = min(POLE_GAP * (stop - start), atol)
+        before = after = inf
+        for t in by_owner.get(o, ()):
+            x = (t - stop) % period  # the same as numpy.mod
+            if x < near and x < after:
+                after = x
+            y = (start - t) % period
+            if y < near and y < before:
+                before = y
+        close = close or before < inf or after < inf
+        out.append((before, after))
+    return out if close else None
 
 
 def eval_nodes(
@@ -282,17 +296,10 @@ def fused_nodes(
     # kappa of every pursuer at x0, from the frames already evaluated
     at_x0 = slice(M, M + nb)
     Kx, dKx = rays.kappa_slope_at(Frames(nd.a[at_x0], nd.da[at_x0], nd.n[at_x0], nd.dn[at_x0]))
-    idx = np.arange(nb)
-    delta = -quiet_ratio(Kx[idx, oa] - Kx[idx, ob], dKx[idx, oa] - dKx[idx, ob])
-    x1 = x0 + delta
-    ok = bool(
-        converged_step(np.abs(delta), bnd, Kx[idx, oa], dKx[idx, oa], Kx[idx, ob], dKx[idx, ob]).all()
-        and np.abs(delta).max() <= FUSED_WIDTH_RTOL * float((arcs0.hi - arcs0.lo).min())
-        and ((x1 >= lo) & (x1 <= hi)).all()
-        and no_sliver(Kx, oa, ob)[0].all()
-    )
-    if not ok:
+    delta = fused_steps(bnd, Kx, dKx, oa, ob, x0, lo, hi, arcs0, FUSED_WIDTH_RTOL)
+    if delta is None:
         return None
+    x1 = x0 + delta
     arcs = assemble_arcs(x1, ob, owner0, bnd.period, bnd.junctions)
     # the same owners in the same order: x0 -> x1 moved no breakpoint past another
     if arcs.owner.tolist() != arcs0.owner.tolist():

@@ -20,8 +20,7 @@ exactly when ``max_i kappa_i > 0`` on the whole boundary of E.
 
 from __future__ import annotations
 
-import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -43,16 +42,24 @@ class Rays:
 
     boundary: EllipseBoundary | SegmentBoundary
     pursuers: np.ndarray
+    # computed on construction (every cell needs both; cheaper than functools.cached_property)
+    _offsets: np.ndarray = field(init=False, repr=False)
+    _scale: float = field(init=False, repr=False)
 
-    @functools.cached_property
+    def __post_init__(self) -> None:
+        offsets = self.pursuers - self.boundary.mu
+        object.__setattr__(self, "_offsets", offsets)
+        object.__setattr__(self, "_scale", float(np.abs(offsets).max(initial=0.0)) + self.boundary.size)
+
+    @property
     def offsets(self) -> np.ndarray:
         """``p_i - mu`` (N,), complex: fixed once, so the exact ``D`` is a smooth function of ``n``."""
-        return self.pursuers - self.boundary.mu
+        return self._offsets
 
-    @functools.cached_property
+    @property
     def scale(self) -> float:
         """The configuration's length scale ``max_i |p_i - mu| + size(E)``."""
-        return float(np.abs(self.offsets).max(initial=0.0)) + self.boundary.size
+        return self._scale
 
     def exact_gaps(
         self, D: np.ndarray, N2: np.ndarray, d: np.ndarray, n: np.ndarray, owner: np.ndarray | None

@@ -108,11 +108,16 @@ def _over_pursuers(ufunc: np.ufunc, x: np.ndarray) -> np.ndarray:
     return ufunc.reduce(x, axis=0)
 
 
-def uncertified(smp: Samples, peak_known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def uncertified(
+    smp: Samples, peak_known: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]] | None:
     """Pursuers that may own a point inside each interval ``[T_k, T_k+1]`` without owning an end.
 
-    Returns ``cand`` (N, M), and ``peak`` (N, M) where the reason is that
-    ``T*_i`` (not yet a sample: ``~peak_known``) may lie inside.  The end
+    Returns ``cand`` (N, M), ``peak`` (N, M) where the reason is that
+    ``T*_i`` (not yet a sample: ``~peak_known``) may lie inside, and the end
+    owners and ``kappa`` at the interval ends ``(own1, own2, K2)`` (for
+    :func:`tied_elsewhere`); None when every interval is certified at once
+    (no candidate: the common case).  The end
     owners always pass the bound test ``U >= L``, so an interval needs a
     closer look only if more pursuers pass it than it has end owners, or if
     the maximum of a pursuer that owns neither end may lie inside (the
@@ -131,23 +136,34 @@ def uncertified(smp: Samples, peak_known: np.ndarray) -> tuple[np.ndarray, np.nd
     Ux[own2, cols] = -np.inf
     bad = bool((Ux >= thr).any())
     rising = dK1 >= 0.0
-    # rising (or flat) at T_1 and falling at T_2: the maximum may be inside
-    i, r = np.nonzero(rising & ~_next(rising))
-    foreign = bool(((own1[r] != i) & (own2[r] != i) & ~peak_known[i]).any())
+    if not bad:
+        # rising (or flat) at T_1 and falling at T_2: the maximum may be inside; plain Python
+        # over those few (pursuer, interval) pairs (about one per pursuer)
+        i, r = np.nonzero(rising & ~_next(rising))
+        o1, known = own1.tolist(), peak_known.tolist()
+        M = len(o1)
+        if not any(
+            o1[k] != j and o1[k + 1 if k + 1 < M else 0] != j and not known[j]
+            for j, k in zip(i.tolist(), r.tolist())
+        ):
+            return None
     cand = np.zeros(K1.shape, dtype=bool)
     pk = np.zeros(K1.shape, dtype=bool)
-    if not (bad or foreign):
-        return cand, pk
     others = np.isfinite(Ux)
     dK2 = _next(dK1)
     # kappa ~ 0 at both ends if they are the validity endpoints
     pk[:] = others & rising & (dK2 <= 0.0) & ((U > 0.0) | (dK1 > 0.0) & (dK2 < 0.0))
     pk &= ~peak_known[:, None]
     cand[:] = others & (U > 0.0) & (U >= thr) | pk
-    return cand, pk
+    return cand, pk, (own1, own2, K2)
 
 
-def tied_elsewhere(smp: Samples, cand: np.ndarray, first_wall: int) -> np.ndarray:
+def tied_elsewhere(
+    smp: Samples,
+    cand: np.ndarray,
+    first_wall: int,
+    owners: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> np.ndarray:
     """``cand`` (N, M) without the pairs (interval ``k`` owned by ``a`` at both ends, candidate ``b``)
     for which a *certified* interval elsewhere changes owner between ``a`` and ``b`` (walls only).
 
@@ -159,10 +175,16 @@ def tied_elsewhere(smp: Samples, cand: np.ndarray, first_wall: int) -> np.ndarra
     ``k`` by unimodality, and ``b`` can own a point only where ``kappa_b > 0``),
     hence none: ``b`` owns nothing there.  Applied only to pairs with a wall
     (owner ``>= first_wall``), so that a cell without walls is searched as before.
+    ``owners``: the end owners of the intervals and ``kappa`` at their ends,
+    ``(own1, own2, K2)``, if :func:`uncertified` has them already.
     """
     K = smp.K
-    own1 = K.argmax(axis=0)
-    own2 = _next(own1)
+    if owners is None:
+        own1 = K.argmax(axis=0)
+        own2 = _next(own1)
+        K2 = _next(K)
+    else:
+        own1, own2, K2 = owners
     done = ~cand.any(axis=0) & (own1 != own2)
     if not done.any():
         return cand
@@ -174,7 +196,6 @@ def tied_elsewhere(smp: Samples, cand: np.ndarray, first_wall: int) -> np.ndarra
     # candidates b of intervals k owned by a at both ends, the pair (a, b) tied elsewhere, with a wall
     b, k = np.nonzero(cand & (own1 == own2)[None, :])
     a = own1[k]
-    K2 = _next(K)
     drop = known[a, b] & (wall[a] | wall[b]) & (K[b, k] < K[a, k]) & (K2[b, k] < K2[a, k])
     out = cand.copy()
     out[b[drop], k[drop]] = False
@@ -188,9 +209,12 @@ def complete_samples(rays: Rays, smp: Samples) -> Samples:
     peak_known = np.zeros(smp.K.shape[0], dtype=bool)
     first_wall = getattr(rays, "n_pursuers", None)  # walls are owners first_wall.. (pursuit.cell2d.walls)
     for _ in range(SEARCH_ROUNDS):
-        cand, peak = uncertified(smp, peak_known)
+        found = uncertified(smp, peak_known)
+        if found is None:
+            break
+        cand, peak, owners = found
         if first_wall is not None and cand.any():
-            cand = tied_elsewhere(smp, cand, first_wall)
+            cand = tied_elsewhere(smp, cand, first_wall, owners)
             peak &= cand
         if not cand.any():
             break

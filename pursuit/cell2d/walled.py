@@ -36,6 +36,7 @@ the pieces stay in order around the period.
 from __future__ import annotations
 
 import itertools
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -133,8 +134,9 @@ def relaxed_walls(
 
 def pieces_of(wr: WalledRays, arcs: Arcs) -> Pieces:
     """The pieces of the arcs (internal owners): curves for pursuers, segments for walls."""
-    qa = wr.points_c(arcs.lo, arcs.owner)
-    qb = wr.points_c(arcs.hi, arcs.owner)
+    K = arcs.lo.size  # both ends in one evaluation (elementwise: the same points)
+    q = wr.points_c(np.concatenate([arcs.lo, arcs.hi]), np.concatenate([arcs.owner, arcs.owner]))
+    qa, qb = q[:K], q[K:]
     return Pieces(arcs.lo, arcs.hi, arcs.owner, qa, qb, arcs.owner < wr.n_pursuers)
 
 
@@ -273,20 +275,33 @@ def graded_subintervals(
     lo_l: list[float] = []
     w_l: list[float] = []
     own_l: list[int] = []
+    poles_of: dict[int, list[float]] = {}  # plain Python: a few poles per owner (numpy's mod, min, ceil)
+    for t, o in zip(pole_T.tolist(), pole_owner.tolist()):
+        poles_of.setdefault(o, []).append(t)
     for start, stop, o in zip(arcs.lo.tolist(), arcs.hi.tolist(), arcs.owner.tolist()):
-        mine = pole_T[pole_owner == o]
+        mine = poles_of.get(o, [])
         width = stop - start
-        after = float(np.mod(mine - stop, period).min(initial=np.inf))
-        before = float(np.mod(start - mine, period).min(initial=np.inf))
+        after = _least([(t - stop) % period for t in mine])
+        before = _least([(start - t) % period for t in mine])
         near = [g if g < width else np.inf for g in (before, after)]
         cuts = graded_cuts(start, stop, *near)
         for a, b in itertools.pairwise(cuts):
-            m = max(int(np.ceil((b - a) / hmax)), 1)
+            m = max(math.ceil((b - a) / hmax), 1)
             lo_l += [a + j * (b - a) / m for j in range(m)]
             w_l += [(b - a) / m] * m
             own_l += [o] * m
     n = len(lo_l)
     return Subintervals(np.array(lo_l), np.array(w_l), np.array(own_l, dtype=int), np.zeros(n, dtype=bool))
+
+
+def _least(x: list[float]) -> float:
+    """``min(x)``, ``inf`` if empty and NaN if any is (as ``numpy.min(x, initial=inf)``).
+
+    ``x`` are remainders ``mod period``: finite or NaN, so their sum is NaN iff one is.
+    """
+    if not x:
+        return math.inf
+    return math.nan if math.isnan(sum(x)) else min(x)
 
 
 class ArenaCut:

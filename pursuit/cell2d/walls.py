@@ -159,7 +159,8 @@ class WalledRays(Rays):
 
     def validity_endpoints(self) -> tuple[np.ndarray, np.ndarray]:
         """Parameters where some ``D_i`` or ``g_k^T n`` changes sign (V,), and their owners (V,)."""
-        P = np.column_stack([self.pursuers.real, self.pursuers.imag])
+        # the pursuers as an (N, 2) real array: a view of the complex ones (the same numbers)
+        P = np.ascontiguousarray(self.pursuers).view(float).reshape(-1, 2)
         Tp, op = (
             self.boundary.validity_endpoints(P, self.offsets)
             if self.n_pursuers
@@ -167,8 +168,7 @@ class WalledRays(Rays):
         )
         g = self.normals
         Tw = normal_parameters(self.boundary, np.concatenate([1j * g, -1j * g]))
-        ow = np.tile(np.arange(g.size) + self.n_pursuers, 2)
-        return np.concatenate([Tp, Tw]), np.concatenate([op, ow])
+        return np.concatenate([Tp, Tw]), np.concatenate([op, _wall_owners(g.size, self.n_pursuers)])
 
     def points_c(self, T: np.ndarray, owner: np.ndarray) -> np.ndarray:
         """Boundary points ``a + r_owner n`` at ``T`` (M,), owners internal (M,), complex (M,)."""
@@ -190,6 +190,14 @@ class WalledRays(Rays):
         """:meth:`points_c` as an (M, 2) real array."""
         q = self.points_c(T, owner)
         return np.column_stack([q.real, q.imag])
+
+
+@functools.lru_cache(maxsize=64)
+def _wall_owners(m: int, n_pursuers: int) -> np.ndarray:
+    """The owners ``N..N+m-1`` of the walls' validity endpoints, twice (read-only)."""
+    out = np.tile(np.arange(m) + n_pursuers, 2)
+    out.flags.writeable = False
+    return out
 
 
 def walled_rays(rays: Rays, G: np.ndarray, h: np.ndarray) -> WalledRays:
