@@ -124,7 +124,8 @@ class SafeReachableSet:
         Accuracy settings of the cell, passed through: in 2-D
         ``gauss_nodes`` and ``subintervals`` (:class:`pursuit.cell2d.Cell2D`),
         in 3-D ``tol`` (relative volume accuracy of the adaptive mesh,
-        default 1e-4), ``level``, ``order`` and ``exact_crossings``
+        default 1e-4; ``"fast"``: a level-2 start refined to 2e-4),
+        ``level``, ``order`` and ``exact_crossings``
         (:class:`pursuit.cell3d.Cell3D`).  An unknown name is a ``TypeError``.
 
     Raises
