@@ -18,7 +18,16 @@ import warnings
 
 import numpy as np
 
-from setmem import Ellipsoid, Measurement, SetMembershipFilter, intersection, minkowski_sum, predict_update
+from setmem import (
+    Ellipsoid,
+    Measurement,
+    SetMembershipFilter,
+    intersection,
+    minkowski_sum,
+    predict,
+    predict_update,
+    update,
+)
 
 #: targets in seconds per call (per point for "per point" rows); (operation, dim) -> target
 TARGETS = {
@@ -99,6 +108,28 @@ def operations(d, rng):
             f.update(meas.y, meas.noise, meas.C)
 
         ops.append((f"filter step (predict+update) {method}", step, 1))
+    # the step of ``python -m pursuit reproduce`` (pursuit.simulation._filter_step, default filter
+    # "volume"): a trace-sum prediction for the sensor, then predict and update with one ball measurement
+    reach = Ellipsoid.ball(np.zeros(d), 0.5)
+    truth = 0.2 * np.ones(d)
+    reproduce_meas = [Measurement(truth + 0.05, Ellipsoid.ball(np.zeros(d), 0.4))]
+    rf = SetMembershipFilter(E1, method="volume")
+
+    def reproduce_step():
+        rf.estimate = E1
+        minkowski_sum(rf.estimate, reach, method="trace")
+        rf.predict(reach)
+        rf.update(reproduce_meas)
+
+    ops.append(("filter step as in reproduce (volume)", reproduce_step, 1))
+
+    def predict_step():
+        rf.estimate = E1
+        rf.predict(reach)
+
+    ops.append(("predict volume (ball disturbance)", predict_step, 1))
+    P = predict(E1, reach, method="volume")
+    ops.append(("update volume (1 ball measurement)", lambda: update(P, reproduce_meas, method="volume"), 1))
     fused = SetMembershipFilter(E1, method="fused")
 
     def fused_step():

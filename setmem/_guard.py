@@ -46,6 +46,8 @@ def guarded(
         S = np.array(Q, dtype=float)  # a private copy, modified in place
         c = np.array(center, dtype=float)
     d = S.shape[0]
+    if basis is None and d <= _SCALAR_MAX:
+        return _guarded_diagonal(c, S, d, trace, center_scale, symmetric)
     with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported below
         tr = float(S.trace() if trace is None else trace)
         cs = float(np.abs(c).max()) if center_scale is None else center_scale
@@ -55,11 +57,44 @@ def guarded(
         else:
             S += delta * (basis @ basis.T)
     if not (np.all(np.isfinite(S)) and np.all(np.isfinite(c))):
-        raise ValueError("the outer bound overflows (non-finite centre or shape): rescale the problem")
+        raise ValueError(_OVERFLOW)
     out = Ellipsoid._trusted(c, S, copy=False, symmetric=symmetric)
     if basis is not None and basis.shape[1] < d:  # flat: its exact set is within its hull allowance
         object.__setattr__(out, "_hull_error", WITHIN_ALLOWANCE)
     return out
+
+
+#: up to this dimension a full-rank guard is applied with Python floats (the same roundings)
+_SCALAR_MAX = 3
+_OVERFLOW = "the outer bound overflows (non-finite centre or shape): rescale the problem"
+
+
+def _guarded_diagonal(
+    c: FloatArray, S: FloatArray, d: int, trace: float | None, center_scale: float | None, symmetric: bool
+) -> Ellipsoid:
+    """:func:`guarded` without a basis (``S + delta I``) for a small ``d``, in Python floats.
+
+    The same numbers as the array code: the trace summed in index order from 0 (numpy's
+    ``add.reduce``), ``delta`` from :func:`guard_delta`, ``S_ii + delta`` per diagonal entry;
+    Python float arithmetic overflows to ``inf`` silently, which the finiteness check reports.
+    """
+    diag = [S.item(i, i) for i in range(d)]
+    if trace is None:
+        tr = 0.0
+        for v in diag:
+            tr += v
+    else:
+        tr = float(trace)
+    cl = c.tolist()
+    cs = max(map(abs, cl)) if center_scale is None else float(center_scale)
+    if not all(map(math.isfinite, cl)):
+        raise ValueError(_OVERFLOW)
+    delta = guard_delta(d, tr, cs) if math.isfinite(tr) else math.inf
+    for i, v in enumerate(diag):
+        S[i, i] = v + delta
+    if not all(map(math.isfinite, S.ravel().tolist())):
+        raise ValueError(_OVERFLOW)
+    return Ellipsoid._trusted(c, S, copy=False, symmetric=symmetric)
 
 
 def guarded_sum(center: FloatArray, Q: FloatArray, frame: FloatArray, center_scale: float) -> Ellipsoid:

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._linalg import eigh
 from ._tolerances import PSD_RTOL, SYMMETRY_RTOL, rank_tolerance
 
 __all__ = [
@@ -104,6 +105,11 @@ def as_vector(x: ArrayLike, name: str, dim: int | None = None) -> FloatArray:
     ``n = 1`` a scalar (a Python or NumPy number).  Anything else, e.g. a
     ``(2, 3)`` array, is a ``ValueError`` naming ``name`` and these layouts.
     """
+    if type(x) is np.ndarray and x.ndim == 1 and x.dtype == np.float64 and (dim is None or len(x) == dim):
+        # the common case, a float vector: what the checks below return (a view), checked finite
+        if not all(map(math.isfinite, x.tolist())):
+            raise ValueError(f"{name} contains NaN or infinite entries")
+        return x.reshape(-1)
     arr = _real(x, name)
     if not _vector_layout(arr):
         n = "n" if dim is None else dim
@@ -173,7 +179,7 @@ def as_shape(shape: ArrayLike, d: int) -> tuple[FloatArray, Eig]:
     if asym > 0.5 * SYMMETRY_RTOL * max(scale, 1e-300):
         raise ValueError(f"shape must be symmetric (max |Q - Q^T| = {2 * asym:.3g})")
     Q = 0.5 * Q + 0.5 * Q.T
-    w, V = np.linalg.eigh(Q)
+    w, V = eigh(Q)
     wmax = max(float(w[-1]), 0.0)
     if w[0] < -PSD_RTOL * max(wmax, float(np.max(np.abs(w)))):
         raise ValueError(

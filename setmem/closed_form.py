@@ -30,13 +30,14 @@ scans).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ._guard import guarded, guarded_sum
+from ._linalg import eigh, eigvalsh, svd_full
 from ._tolerances import EPS, K_ROUNDING, POINT_MEMBERSHIP_TOL, STRIP_LAMBDA_GAP
 from ._validation import FloatArray, check_method
+from ._zoom import _zoom_fast, _zoom_minimize
 from .affine import restrict_to_affine
 from .constraints import Constraint
 from .ellipsoid import Ellipsoid
@@ -46,31 +47,13 @@ __all__ = ["CRITERIA", "intersection_pair", "minkowski_pair", "minkowski_paramet
 
 #: Parameter choices of the closed-form families: determinant- or trace-optimal.
 CRITERIA = ("volume", "trace")
-_ZOOM_POINTS = 129
-_ZOOM_ROUNDS = 3
 #: a shape is used to whiten the other when its eigenvalue ratio exceeds this
 _WHITEN_RCOND = 1e-12
-_UNIT_GRID = np.linspace(0.0, 1.0, _ZOOM_POINTS)
-_UNIT_GRID.flags.writeable = False
 
 
-def _zoom_minimize(fun: Callable[[FloatArray], FloatArray], lo: float, hi: float) -> tuple[float, float]:
-    """Minimise a unimodal ``fun`` (vectorised over a grid) on ``[lo, hi]``.
-
-    Each round evaluates ``_ZOOM_POINTS`` points and keeps the two cells
-    around the best one: the bracket shrinks by 64x a round (to ~1e-6 in 3 rounds;
-    two rounds were measured 1e-8 short of a dense scan for thin Minkowski sums).
-    Returns ``(argmin, min)``; ``min`` is ``inf`` when ``fun`` is nowhere finite.
-    """
-    best_x, best_v = lo, np.inf
-    for _ in range(_ZOOM_ROUNDS):
-        grid = lo + (hi - lo) * _UNIT_GRID
-        vals = fun(grid)
-        i = int(np.argmin(vals))
-        if vals[i] < best_v:
-            best_x, best_v = grid[i], vals[i]
-        lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, _ZOOM_POINTS - 1)]
-    return best_x, best_v
+#: objectives are evaluated column by column (``r`` vector operations on the grid, sums in index
+#: order as numpy's short reductions add them) up to this rank, as one ``(m, r)`` array beyond
+_COLUMNS_MAX = 4
 
 
 # ----------------------------------------------------------------------------
@@ -78,37 +61,56 @@ def _zoom_minimize(fun: Callable[[FloatArray], FloatArray], lo: float, hi: float
 def minkowski_parameter(Q1: FloatArray, Q2: FloatArray, criterion: str = "volume") -> float:
     """Optimal ``p`` of the family ``(1+1/p) Q1 + (1+p) Q2`` (both shapes non-zero)."""
     check_method(criterion, CRITERIA, "criterion")
-    t1, t2 = float(np.trace(Q1)), float(np.trace(Q2))
-    p_trace = np.sqrt(t1 / t2)
+    t1, t2 = float(Q1.trace()), float(Q2.trace())
     if criterion == "trace":
-        return p_trace
+        return np.sqrt(t1 / t2)
+    return _volume_parameter(Q1, Q2, t1, t2)
+
+
+def _volume_parameter(Q1: FloatArray, Q2: FloatArray, t1: float, t2: float) -> float:
+    """:func:`minkowski_parameter` for ``"volume"``, the traces given."""
     n = Q1.shape[0]
-    w1, V1 = np.linalg.eigh(Q1)
-    w2, V2 = np.linalg.eigh(Q2)
+    w2, V2 = eigh(Q2)
     # whiten by a well-conditioned shape; the family is symmetric under
     # (Q1, Q2, p) -> (Q2, Q1, 1/p), so either one will do (decided once: no recursion)
     if w2[0] > _WHITEN_RCOND * w2[-1]:
         lam, swapped = _generalised_eigenvalues(Q1, w2, V2), False
-    elif w1[0] > _WHITEN_RCOND * w1[-1]:
-        lam, swapped = _generalised_eigenvalues(Q2, w1, V1), True
     else:
-        return _minkowski_singular(Q1, Q2, p_trace)
+        w1, V1 = eigh(Q1)
+        if w1[0] > _WHITEN_RCOND * w1[-1]:
+            lam, swapped = _generalised_eigenvalues(Q2, w1, V1), True
+        else:
+            return _minkowski_singular(Q1, Q2, np.sqrt(t1 / t2))
     lam_max = max(float(lam[-1]), 1e-300)
     lo = np.log(np.sqrt(max(float(lam[0]), 1e-18 * lam_max))) - 0.1
     hi = np.log(np.sqrt(lam_max)) + 0.1
+    log, exp, log1p = np.log, np.exp, np.log1p
+    if n <= _COLUMNS_MAX:
+        cols = range(1, n)
 
-    def logdet(logp: FloatArray) -> FloatArray:
-        p = np.exp(logp)[:, None]
-        return np.sum(np.log(lam + p), axis=1) + n * (np.log1p(p[:, 0]) - logp)
+        def logdet(logp: FloatArray) -> tuple[FloatArray, None]:
+            p = exp(logp)
+            terms = log(lam + p[:, None])
+            acc = terms[:, 0] + terms[:, 1] if n > 1 else terms[:, 0] + 0.0
+            for j in cols[1:]:
+                acc += terms[:, j]
+            acc += n * (log1p(p) - logp)
+            return acc, None
 
-    logp, _ = _zoom_minimize(logdet, lo, hi)
+    else:
+
+        def logdet(logp: FloatArray) -> tuple[FloatArray, None]:
+            p = np.exp(logp)[:, None]
+            return np.sum(np.log(lam + p), axis=1) + n * (np.log1p(p[:, 0]) - logp), None
+
+    logp, _ = _zoom_fast(logdet, lo, hi)
     return float(np.exp(-logp if swapped else logp))
 
 
 def _generalised_eigenvalues(Q1: FloatArray, w2: FloatArray, V2: FloatArray) -> FloatArray:
     """Eigenvalues of ``Q2^{-1/2} Q1 Q2^{-1/2}`` (ascending, clipped at 0)."""
     W = V2 / np.sqrt(w2)
-    return np.maximum(np.linalg.eigvalsh(W.T @ Q1 @ W), 0.0)
+    return np.maximum(eigvalsh(W.T @ Q1 @ W), 0.0)
 
 
 def _minkowski_singular(Q1: FloatArray, Q2: FloatArray, p_trace: float) -> float:
@@ -133,17 +135,34 @@ def minkowski_pair(E1: Ellipsoid, E2: Ellipsoid, criterion: str = "volume") -> E
     if t1 == 0.0 or t2 == 0.0:  # a point summand: the sum is exact, up to the rounding of c
         F = E1 if t2 == 0.0 else E2
         return guarded_sum(c, F.shape, F.outer_frame(), cs)
-    p = (t1 / t2) ** 0.5 if criterion == "trace" else minkowski_parameter(Q1, Q2, criterion)
+    if not (_MODERATE_LO < t1 < _MODERATE_HI and _MODERATE_LO < t2 < _MODERATE_HI and cs < _MODERATE_HI):
+        with np.errstate(over="ignore", invalid="ignore"):  # guarded() reports overflow
+            return _sum_member(c, Q1, Q2, t1, t2, cs, criterion)
+    return _sum_member(c, Q1, Q2, t1, t2, cs, criterion)
+
+
+#: traces and centres within these bounds cannot overflow in :func:`minkowski_pair` (the
+#: parameter's range is at most their ratio times 1e12): it runs without ``np.errstate``
+_MODERATE_LO, _MODERATE_HI = 1e-100, 1e100
+
+
+def _sum_member(
+    c: FloatArray, Q1: FloatArray, Q2: FloatArray, t1: float, t2: float, cs: float, criterion: str
+) -> Ellipsoid:
+    """The family's member of :func:`minkowski_pair` (non-point summands), guarded."""
+    if criterion == "trace":
+        p = (t1 / t2) ** 0.5
+    else:
+        check_method(criterion, CRITERIA, "criterion")
+        p = _volume_parameter(Q1, Q2, float(t1), float(t2))
     a, b = 1.0 + 1.0 / p, 1.0 + p
     # a Q1 + b Q2 is exactly symmetric (entrywise operations on symmetric matrices)
-    with np.errstate(over="ignore", invalid="ignore"):  # guarded() reports overflow
-        S = a * Q1 + b * Q2
+    S = a * Q1 + b * Q2
     return guarded(c, S, trace=a * t1 + b * t2, fresh=True, center_scale=cs, symmetric=True)
 
 
 # ----------------------------------------------------------------------------
 # Intersection
-@dataclass(frozen=True)
 class _Pencil:
     """The Fogel-Huang family of ``E ∩ other`` in the base frame ``x = c + M u'`` (:func:`intersection_pair`).
 
@@ -153,37 +172,59 @@ class _Pencil:
     evaluated as ``1 + lambda gm1`` (``gm1`` rounded: absolute error ``eps``) unless
     ``accurate``, then as ``(1 - lambda) + lambda gam``: two non-negative terms, so
     relative error ``2 eps`` even where ``x_j`` is tiny (``lambda -> 1``, ``gam_j << eps``).
+
+    (A plain slotted class: built once per intersection, it is on the filter's hot path.)
     """
 
-    r: int
-    gm1: FloatArray  # gam - 1, gam = S^2 padded to r
-    g2: FloatArray
-    sg: FloatArray
-    h_perp2: float
-    M: FloatArray  # x = c + M u'
-    lam_hi: float
-    gam: FloatArray
-    rows: int  # of the constraint
-    accurate: bool = False
+    __slots__ = ("M", "accurate", "g2", "gam", "gm1", "h_perp2", "lam_hi", "r", "rows", "sg")
+
+    def __init__(
+        self,
+        r: int,
+        gm1: FloatArray,  # gam - 1, gam = S^2 padded to r
+        g2: FloatArray,
+        sg: FloatArray,
+        h_perp2: float,
+        M: FloatArray,  # x = c + M u'
+        lam_hi: float,
+        gam: FloatArray,
+        rows: int,  # of the constraint
+        accurate: bool = False,
+    ) -> None:
+        self.r, self.gm1, self.g2, self.sg, self.h_perp2 = r, gm1, g2, sg, h_perp2
+        self.M, self.lam_hi, self.gam, self.rows, self.accurate = M, lam_hi, gam, rows, accurate
+
+    def made_accurate(self) -> _Pencil:
+        """This pencil with ``x`` evaluated accurately (``accurate=True``)."""
+        return _Pencil(
+            self.r, self.gm1, self.g2, self.sg, self.h_perp2, self.M, self.lam_hi, self.gam, self.rows, True
+        )
 
     @classmethod
     def of(cls, L: FloatArray, cu: Constraint) -> _Pencil:
         """The pencil of the base frame ``L`` and the pulled-back constraint ``|H_u u + h_u| <= 1``."""
         r = L.shape[1]
-        U, S, Vt = np.linalg.svd(cu.H, full_matrices=True)
+        U, S, Vt = svd_full(cu.H)
         g_all = U.T @ cu.h
-        p = min(len(S), r)
-        gam = np.zeros(r)
-        gam[:p] = S[:p] ** 2
-        g = np.zeros(r)
-        g[:p] = g_all[:p]
-        sg = np.zeros(r)
-        sg[:p] = S[:p] * g[:p]
+        p = len(S)  # = min(rows, r): H_u is (rows, r)
+        if p == r:
+            gam = S**2
+            g = g_all[:p]
+            sg = S * g
+        else:
+            gam = np.zeros(r)
+            gam[:p] = S**2
+            g = np.zeros(r)
+            g[:p] = g_all[:p]
+            sg = np.zeros(r)
+            sg[:p] = S * g[:p]
+        gm1 = gam - 1.0
         # X(1) = diag(gam) is singular for a strip, or for a constraint so wide in a direction that
         # gam_j - 1 rounds to -1 (gam_j < eps / 2): stay just inside lambda < 1 then (x_j = 0 at 1)
-        lam_hi = 1.0 if float(np.min(gam - 1.0)) > -1.0 else 1.0 - STRIP_LAMBDA_GAP
-        h_perp2 = float(g_all[p:] @ g_all[p:])
-        return cls(r, gam - 1.0, g**2, sg, h_perp2, L @ Vt.T, lam_hi, gam, cu.H.shape[0])
+        lam_hi = 1.0 if float(gm1.min()) > -1.0 else 1.0 - STRIP_LAMBDA_GAP
+        rest = g_all[p:]
+        h_perp2 = float(rest @ rest) if len(rest) else 0.0
+        return cls(r, gm1, g**2, sg, h_perp2, L @ Vt.T, lam_hi, gam, cu.H.shape[0])
 
     def slab_misses_ball(self) -> bool:
         """A one-row constraint ``|a^T u + h| <= 1`` misses the unit ball beyond rounding: ``|h| - |a| > 1``.
@@ -203,26 +244,73 @@ class _Pencil:
 
     def objective(self, criterion: str, seen_negative: list[float]) -> Callable[[FloatArray], FloatArray]:
         """``log volume`` or ``log trace`` of the members (vectorised over ``lambda``); ``k < 0`` noted."""
-        r, g2, h_perp2 = self.r, self.g2, self.h_perp2
-        omega = (self.M**2).sum(axis=0) if criterion == "trace" else None  # |L V e_j|^2
+        values = self.values(criterion)
 
         def objective(lams: FloatArray) -> FloatArray:
-            x = self.x(lams)  # eigenvalues of X(lambda) > 0, shape (m, r)
-            k = 1.0 - lams * (h_perp2 + (1.0 - lams) * (g2 / x).sum(axis=1))
+            vals, k = values(lams)
             k_min = k.min()
             if k_min < 0:
                 seen_negative.append(float(k_min))
-            logk = np.log(np.where(k > 0, k, np.inf))  # k <= 0: not an ellipsoid, +inf
-            if omega is None:
-                return r * logk - np.log(x.prod(axis=1))
-            return logk + np.log((omega / x).sum(axis=1))
+            return vals
 
         return objective
 
+    def values(self, criterion: str) -> Callable[[FloatArray], tuple[FloatArray, FloatArray]]:
+        """``lams -> (objective, k)``: :meth:`objective` without the notes, entry by entry in ``lams``.
+
+        Up to rank ``_COLUMNS_MAX`` the ``(m, r)`` arrays are handled a column at a time: the same
+        operations on the same numbers (numpy sums and multiplies a short axis in index order).
+        """
+        r, g2, h_perp2 = self.r, self.g2, self.h_perp2
+        omega = (self.M**2).sum(axis=0) if criterion == "trace" else None  # |L V e_j|^2
+        if r > _COLUMNS_MAX:
+            return self._values_2d(omega)
+        log, inf, where, kmin = np.log, np.inf, np.where, np.minimum.reduce
+        coef = (self.gam if self.accurate else self.gm1).tolist()
+        g2s = g2.tolist()
+        oms = None if omega is None else omega.tolist()
+        accurate = self.accurate
+
+        def values(lams: FloatArray) -> tuple[FloatArray, FloatArray]:
+            one_minus = 1.0 - lams
+            x = [(one_minus + lams * a) if accurate else (1.0 + lams * a) for a in coef]
+            s = g2s[0] / x[0]
+            for j in range(1, r):
+                s = s + g2s[j] / x[j]
+            # h_perp2 = 0 (a constraint of full rank): 0 + t = t, as t = (1 - lambda) s is never -0.0
+            k = 1.0 - lams * ((h_perp2 + one_minus * s) if h_perp2 else one_minus * s)
+            # k <= 0: not an ellipsoid, +inf
+            logk = log(k) if kmin(k) > 0 else log(where(k > 0, k, inf))
+            if oms is None:
+                prod = x[0]
+                for j in range(1, r):
+                    prod = prod * x[j]
+                return r * logk - log(prod), k
+            t = oms[0] / x[0]
+            for j in range(1, r):
+                t = t + oms[j] / x[j]
+            return logk + log(t), k
+
+        return values
+
+    def _values_2d(self, omega: FloatArray | None) -> Callable[[FloatArray], tuple[FloatArray, FloatArray]]:
+        """:meth:`values` on ``(m, r)`` arrays (ranks above ``_COLUMNS_MAX``)."""
+        r, g2, h_perp2 = self.r, self.g2, self.h_perp2
+
+        def values(lams: FloatArray) -> tuple[FloatArray, FloatArray]:
+            x = self.x(lams)  # eigenvalues of X(lambda) > 0, shape (m, r)
+            k = 1.0 - lams * (h_perp2 + (1.0 - lams) * (g2 / x).sum(axis=1))
+            logk = np.log(np.where(k > 0, k, np.inf))  # k <= 0: not an ellipsoid, +inf
+            if omega is None:
+                return r * logk - np.log(x.prod(axis=1)), k
+            return logk + np.log((omega / x).sum(axis=1)), k
+
+        return values
+
     def member(self, lam: float) -> tuple[FloatArray, FloatArray]:
         """``(M u_c, shape)`` of the member ``lambda``, ``k`` inflated by its rounding bound."""
-        x = self.x(np.array([lam]))[0]
-        s = float(np.sum(self.g2 / x))
+        x = ((1.0 - lam) + lam * self.gam) if self.accurate else (1.0 + lam * self.gm1)
+        s = float((self.g2 / x).sum())
         k = 1.0 - lam * self.h_perp2 - lam * (1.0 - lam) * s
         # inflate k by a bound on its rounding error so the guarantee holds in floating point
         k += K_ROUNDING * EPS * (1.0 + lam * self.h_perp2 + lam * s)
@@ -272,13 +360,13 @@ def intersection_pair(E: Ellipsoid, other: Ellipsoid | Constraint, criterion: st
     seen_negative: list[float] = []
     # Both objectives fall to -inf where k -> 0+, so when the sets are disjoint
     # (k < 0 on a sub-interval, k being convex) the zoom runs into that interval.
-    lam, v = _zoom_minimize(pencil.objective(criterion, seen_negative), 0.0, pencil.lam_hi)
+    lam, v = _zoom_fast(pencil.values(criterion), 0.0, pencil.lam_hi, seen_negative)
     if seen_negative:
         # 1 + lambda (gam - 1) drops a gam_j below eps / 2 (a strip far wider than the base), and near
         # lambda = 1 that x_j is then far too small, k far too low: the proof is redone with x accurate
         # (accepted results are unchanged; only such false proofs become an outer bound)
-        pencil, seen_negative = replace(pencil, accurate=True), []
-        lam, v = _zoom_minimize(pencil.objective(criterion, seen_negative), 0.0, pencil.lam_hi)
+        pencil, seen_negative = pencil.made_accurate(), []
+        lam, v = _zoom_fast(pencil.values(criterion), 0.0, pencil.lam_hi, seen_negative)
         if pencil.slab_misses_ball():
             raise EmptyIntersectionError("the sets do not intersect (the strip misses the set)")
     if seen_negative:

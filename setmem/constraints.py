@@ -20,6 +20,7 @@ eigenvalues used are inflated by a bound on the eigen-solver's backward error
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import TYPE_CHECKING
@@ -120,13 +121,64 @@ class Constraint:
 
 
 def exact_residual(M: FloatArray, b: FloatArray, x: FloatArray) -> FloatArray:
-    """``b - M x`` correctly rounded: computed in exact rational arithmetic from the floats."""
-    xs = [Fraction(v) for v in x.tolist()]
-    out = [
-        float(Fraction(bi) - sum((Fraction(m) * xv for m, xv in zip(row, xs)), Fraction(0)))
-        for row, bi in zip(M.tolist(), b.tolist())
-    ]
+    """``b - M x`` correctly rounded: computed in exact rational arithmetic from the floats.
+
+    Each row is ``fsum`` of ``b_i`` and the exact products ``-m_ij x_j`` (each split error-free
+    into two floats, :func:`_two_product`): ``math.fsum`` rounds the exact sum correctly, so this
+    is the rational result rounded, without ``Fraction`` arithmetic.  Rows whose numbers are out
+    of the range where the splitting is exact take the rational route.
+    """
+    xs = x.tolist()
+    out = []
+    for row, bi in zip(M.tolist(), b.tolist()):
+        value = _fsum_residual(row, bi, xs)
+        out.append(_fraction_residual(row, bi, xs) if value is None else value)
     return np.array(out, dtype=float)
+
+
+def _fraction_residual(row: list[float], bi: float, xs: list[float]) -> float:
+    """``bi - row . xs`` in exact rational arithmetic, rounded once."""
+    fx = [Fraction(v) for v in xs]
+    return float(Fraction(bi) - sum((Fraction(m) * xv for m, xv in zip(row, fx)), Fraction(0)))
+
+
+#: Veltkamp's splitting constant for float64 (``2^27 + 1``)
+_SPLIT = 134217729.0
+#: the error-free product of two non-zero floats is exact when both lie in [2^-480, 2^480]:
+#: the product's low part is then a normal float and the splitting does not overflow
+_TWO_PRODUCT_LO, _TWO_PRODUCT_HI = 2.0**-480, 2.0**480
+
+
+def _two_product(a: float, b: float) -> tuple[float, float]:
+    """``(p, e)`` with ``p + e == a b`` exactly, ``p = fl(a b)`` (Dekker; Veltkamp's splitting)."""
+    p = a * b
+    t = _SPLIT * a
+    ah = t - (t - a)
+    al = a - ah
+    t = _SPLIT * b
+    bh = t - (t - b)
+    bl = b - bh
+    return p, ((ah * bh - p) + ah * bl + al * bh) + al * bl
+
+
+def _fsum_residual(row: list[float], bi: float, xs: list[float]) -> float | None:
+    """``bi - row . xs`` correctly rounded by ``math.fsum`` of exact terms; ``None`` out of range."""
+    if not _TWO_PRODUCT_HI > abs(bi):
+        return None
+    terms = [bi]
+    for m, v in zip(row, xs):
+        if m == 0.0 or v == 0.0:
+            continue  # an exact zero term
+        if m == 1.0:
+            terms.append(-v)
+            continue
+        am, av = abs(m), abs(v)
+        if not (_TWO_PRODUCT_LO <= am <= _TWO_PRODUCT_HI and _TWO_PRODUCT_LO <= av <= _TWO_PRODUCT_HI):
+            return None
+        p, e = _two_product(m, v)
+        terms.append(-p)
+        terms.append(-e)
+    return math.fsum(terms) + 0.0  # + 0.0: an exact zero is +0.0, as the rational route gives
 
 
 @dataclass(frozen=True)
@@ -149,6 +201,8 @@ class AffineEquality:
     def of_ellipsoid(cls, E: Ellipsoid) -> AffineEquality | None:
         """The affine hull of a flat ``E``, or ``None`` if ``E`` is full-dimensional."""
         w, V = E.eig
+        if w[0] > 0:  # no zero eigenvalue (they are >= 0, ascending): full-dimensional
+            return None
         N = V[:, w == 0]
         if N.shape[1] == 0:
             return None
@@ -159,6 +213,8 @@ class AffineEquality:
     def of_measurement(cls, y: FloatArray, noise: Ellipsoid, C: FloatArray) -> AffineEquality | None:
         """``N_v^T (y - v0 - C x) = 0`` for a flat noise set, or ``None``."""
         w, V = noise.eig
+        if w[0] > 0:  # a full-dimensional noise set
+            return None
         N = V[:, w == 0]
         if N.shape[1] == 0:
             return None

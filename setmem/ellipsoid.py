@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike
 from scipy import special
 
 from . import projection, sampling
+from ._linalg import eigh
 from ._tolerances import off_hull, rank_tolerance
 from ._validation import (
     PROJECTION_METHODS,
@@ -167,7 +168,7 @@ class Ellipsoid:
     def eig(self) -> Eig:
         """``(w, V)``: eigenvalues (ascending, round-off zeros set to 0) and eigenvectors."""
         if self._eig is None:
-            w, V = np.linalg.eigh(self._shape)
+            w, V = eigh(self._shape)
             w = np.where(w <= rank_tolerance(w[-1], len(w)), 0.0, w)
             self._eig = (readonly(w), readonly(V))
         return self._eig

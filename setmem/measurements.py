@@ -103,8 +103,21 @@ def _validated(
     if C is None:
         if m != n:
             raise ValueError(f"measurement {k}: y has length {m} != state dimension {n}; pass C ({m} x {n})")
-        return y, noise, np.eye(n)
+        return y, noise, _identity(n)
     return y, noise, as_matrix(C, m, n, f"measurement {k}: C")
+
+
+_IDENTITIES: dict[int, FloatArray] = {}
+
+
+def _identity(n: int) -> FloatArray:
+    """``np.eye(n)``, one read-only copy per ``n`` (the output matrix of measurements without one)."""
+    eye = _IDENTITIES.get(n)
+    if eye is None:
+        eye = np.eye(n)
+        eye.flags.writeable = False
+        _IDENTITIES[n] = eye
+    return eye
 
 
 def _noise_misplaced(obj: Any) -> bool:

@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._guard import guarded_sum
+from ._identity import identity_images_are_themselves
 from ._validation import METHODS, STEP_METHODS, FloatArray, as_matrix, check_method, instance
 from .affine import hull_frame, restrict_to_affine
 from .closed_form import intersection_pair, minkowski_pair
@@ -247,6 +248,11 @@ def predict(
     problems : SDPProblems, optional
     """
     check_method(method, METHODS)
+    if method != "sdp" and A is None and B is None and identity_images_are_themselves(E, disturbance):
+        # the identity images would be E and the disturbance bit for bit, both non-point:
+        # minkowski_sum(E, W) (its checks passed) without the copies
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflowing sum raises in the guard
+            return minkowski_pair(E, disturbance, method)
     _check_ellipsoids([E], "E")
     Am, Bm = _dynamics(E, disturbance, A, B)
     AE, BW = _image(E, A is None, Am), _image(disturbance, B is None, Bm)
