@@ -9,10 +9,18 @@
 * :func:`wall_halfplanes`: per-pursuer velocity constraints
   ``G u_i <= (h - G p_i)/dt`` for the per-pursuer SOCP steps, stacked with a
   policy's own half-planes.
+* :func:`pursuers_inside`: which pursuers are inside the estimate (the
+  last answer reused when asked again, as the loop does after a policy).
+* :func:`proves_unbounded`: a cheap sufficient test that ``V_E`` in the
+  plane is unbounded, so that the loop need not build a cell only to learn
+  that its measure is infinite.
 """
 
 from __future__ import annotations
 
+import itertools
+import math
+import threading
 from typing import Any
 
 import numpy as np
@@ -21,15 +29,27 @@ from scipy.spatial import HalfspaceIntersection, QhullError
 
 from setmem import Ellipsoid
 
+from ._pursuers import COINCIDENT_RTOL
 from .arena import Arena
 from .flux_step import broadcast_halfplanes
 from .reachable import SafeReachableSet
 from .voronoi import AT_MU_RTOL, _fill_facets, voronoi_facets
 
-__all__ = ["WALL_MARGIN", "cell_arena", "clipped_voronoi_facets", "reachable_set", "wall_halfplanes"]
+__all__ = [
+    "UNBOUNDED_RTOL",
+    "WALL_MARGIN",
+    "cell_arena",
+    "clipped_voronoi_facets",
+    "proves_unbounded",
+    "pursuers_inside",
+    "reachable_set",
+    "wall_halfplanes",
+]
 
 #: A wall the estimate reaches is moved this far (times its largest semi-axis + 1) beyond it.
 WALL_MARGIN = 1e-3
+#: :func:`proves_unbounded` needs its direction clear of every pursuer by this times the configuration's size.
+UNBOUNDED_RTOL = 1e-9
 
 
 def _interior_point(A: np.ndarray, b: np.ndarray) -> np.ndarray | None:
@@ -138,3 +158,76 @@ def reachable_set(estimate: Ellipsoid, P: Any, arena: Arena | None = None) -> Sa
     if arena is None:
         return SafeReachableSet(estimate, P)
     return SafeReachableSet(estimate, P, arena=cell_arena(arena, estimate))
+
+
+_LAST_INSIDE = threading.local()  # this thread's last pursuers_inside answer
+
+
+def pursuers_inside(estimate: Ellipsoid, pursuers: np.ndarray, tol: float) -> np.ndarray:
+    """``estimate.contains(pursuers, tol=tol)`` as bools, shape (N,) (a fresh array).
+
+    Asked twice in a row for the same estimate object, equal positions and
+    ``tol`` (a policy's cell, then the loop's record of it), the second
+    answer is a copy of the first.
+    """
+    last = getattr(_LAST_INSIDE, "answer", None)
+    if last is not None and last[0] is estimate and last[1] == tol and np.array_equal(last[2], pursuers):
+        return last[3].copy()
+    inside = np.asarray(estimate.contains(pursuers, tol=tol), dtype=bool)
+    _LAST_INSIDE.answer = (estimate, tol, np.array(pursuers), inside.copy())
+    return inside
+
+
+def proves_unbounded(estimate: Ellipsoid | None, Q: np.ndarray, *, point: np.ndarray | None = None) -> bool:
+    """True only if ``V_E`` of the plane bounded by the pursuers ``Q`` (m, 2) is certainly unbounded.
+
+    ``estimate`` is ``E(mu, Sigma)``; or None with ``point=`` the centre of a
+    point estimate (``Sigma = 0``: the ordinary Voronoi cell of ``point``).
+    A sufficient test (False proves nothing): the unit direction ``n``
+    bisecting the widest angular gap of the ``q_i - mu`` has
+    ``n^T (q_i - mu) < sqrt(n^T Sigma n) - tau`` for every pursuer, i.e. each
+    ``q_i`` is strictly behind the estimate's supporting line of normal ``n``.
+    Then the normal ray ``x_n + t n`` (``x_n`` the support point) is in the
+    set for every ``t >= 0``: its distance to ``E`` is ``t`` and
+    ``|x_n + t n - q_i|^2 = t^2 + 2 t n^T (x_n - q_i) + |x_n - q_i|^2 > t^2``.
+    Dropping pursuers (those inside ``E``, or a prefilter's) only enlarges the
+    set, so the verdict holds for any subset of ``Q`` too, and
+    :attr:`pursuit.SafeReachableSet.bounded` (an exact certificate) is False
+    for it.  ``tau = UNBOUNDED_RTOL`` times the configuration's size, far
+    above the rounding of these few flops.  Also False, so that the caller
+    builds the cell as before (and raises as before), for anything unusual:
+    not 2-D, no pursuer or more than 64, a non-finite entry, coordinates
+    beyond ``2^+-60``, or two pursuers within 4x the coincidence tolerance of
+    :class:`pursuit.SafeReachableSet`.  Plain floats: a few microseconds for
+    a few pursuers.
+    """
+    mu = point if estimate is None else estimate.center
+    if mu is None or mu.shape != (2,) or Q.ndim != 2 or not 0 < Q.shape[0] <= 64 or Q.shape[1] != 2:
+        return False
+    mx, my = mu.tolist()
+    rows = Q.tolist()
+    if not math.isfinite(sum(abs(x) + abs(y) for x, y in rows) + abs(mx) + abs(my)):
+        return False
+    D = [(x - mx, y - my) for x, y in rows]
+    far = max(max(abs(dx), abs(dy)) for dx, dy in D)
+    centre = max(abs(mx), abs(my))
+    if estimate is None:
+        s00 = s01 = s11 = semi = 0.0
+    else:
+        (s00, s01), (_, s11) = estimate.shape.tolist()
+        semi = math.sqrt(max(float(estimate.eig[0][-1]), 0.0))
+    if not (2.0**-60 <= max(far, semi) <= 2.0**60 and centre <= 2.0**60):  # also False for nan / inf
+        return False
+    size = far + semi
+    tau = UNBOUNDED_RTOL * (size + centre + max(max(abs(x), abs(y)) for x, y in rows))
+    ang = sorted(math.atan2(dy, dx) for dx, dy in D)
+    gaps = [b - a for a, b in itertools.pairwise(ang)] + [ang[0] + 2.0 * math.pi - ang[-1]]
+    k = max(range(len(gaps)), key=gaps.__getitem__)
+    mid = ang[k] + 0.5 * gaps[k]
+    c, s = math.cos(mid), math.sin(mid)
+    reach = math.sqrt(max(c * c * s00 + 2.0 * c * s * s01 + s * s * s11, 0.0))
+    if not max(c * dx + s * dy for dx, dy in D) < reach - tau:
+        return False
+    pairs = itertools.combinations(rows, 2)
+    gap = min((math.hypot(a[0] - b[0], a[1] - b[1]) for a, b in pairs), default=math.inf)
+    return gap > 4.0 * COINCIDENT_RTOL * size  # distinct by a margin: the cell would not refuse them

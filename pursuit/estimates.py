@@ -35,7 +35,7 @@ Also the pieces of the loop's decision record: :class:`Plan`,
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -43,14 +43,22 @@ import numpy as np
 from setmem import Ellipsoid, Measurement, minkowski_sum
 
 from ._vocabulary import check_choice
-from .arena_cells import reachable_set
+from .arena_cells import proves_unbounded, pursuers_inside, reachable_set
 from .errors import InvalidConfigurationError, UnboundedCellError
 from .filters import make_filter
-from .policies import CONTAINS_TOL, decide, outside_cell
+from .policies import CONTAINS_TOL, decide
 from .protocols import Filter, FilterFactory, Policy
 from .reachable import SafeReachableSet
 
-__all__ = ["ESTIMATES", "Plan", "PursuerEstimates", "area_increase", "check_estimates", "shared_plan"]
+__all__ = [
+    "ESTIMATES",
+    "Plan",
+    "PursuerEstimates",
+    "area_increase",
+    "check_estimates",
+    "recorded_plan",
+    "shared_plan",
+]
 
 #: Estimation modes (module doc).
 ESTIMATES = ("shared", "independent", "neighbours")
@@ -69,24 +77,88 @@ def check_estimates(mode: Any, sensing: Any) -> str:
     return mode
 
 
-@dataclass(frozen=True)
 class Plan:
-    """The pursuers' decision at one control step, and what the loop records of it."""
+    """The pursuers' decision at one control step, and what the loop records of it.
 
-    velocities: np.ndarray  # (N, d)
-    cell: SafeReachableSet | None  # the cell of the pursuers outside the (recorded) estimate
-    inside: np.ndarray  # (N,) bool, pursuers inside that estimate
-    fallback: bool
+    Attributes
+    ----------
+    velocities : ndarray, shape (N, d)
+    cell : SafeReachableSet or None
+        The cell of the pursuers outside the (recorded) estimate; None when
+        every pursuer is inside it.  A plan made with ``unbounded=build``
+        (a cell proven unbounded, :func:`pursuit.arena_cells.proves_unbounded`)
+        builds it with ``build()`` only when this attribute is read: the loop
+        needs no more of it than :attr:`bounded` and :attr:`measure`.
+    inside : ndarray of bool, shape (N,)
+        Pursuers inside that estimate.
+    fallback : bool
+    """
+
+    __slots__ = ("_build", "_cell", "fallback", "inside", "velocities")
+
+    def __init__(
+        self,
+        velocities: np.ndarray,
+        cell: SafeReachableSet | None,
+        inside: np.ndarray,
+        fallback: bool,
+        *,
+        unbounded: Callable[[], SafeReachableSet] | None = None,
+    ) -> None:
+        self.velocities, self.inside, self.fallback = velocities, inside, fallback
+        self._cell, self._build = cell, unbounded
+
+    @property
+    def cell(self) -> SafeReachableSet | None:
+        """The cell (built now if it was proven unbounded and not yet built)."""
+        if self._build is not None:
+            self._cell, self._build = self._build(), None
+        return self._cell
+
+    @property
+    def bounded(self) -> bool:
+        """There is a cell and it is bounded (known without building one proven unbounded)."""
+        if self._build is not None:
+            return False
+        return self._cell is not None and self._cell.bounded
+
+    @property
+    def measure(self) -> float:
+        """The recorded ``A_E``: the cell's measure, ``inf`` when there is none or it is unbounded."""
+        if self._build is not None or self._cell is None:
+            return float("inf")
+        return self._cell.measure
+
+    def __repr__(self) -> str:
+        cell = "proven unbounded" if self._build is not None else repr(self._cell)
+        U, inside = self.velocities, self.inside
+        return f"Plan(velocities={U!r}, cell={cell}, inside={inside!r}, fallback={self.fallback})"
+
+
+def recorded_plan(U: np.ndarray, estimate: Ellipsoid, P: np.ndarray, arena: Any, fallback: bool) -> Plan:
+    """A plan of velocities ``U`` made without a cell, with the cell of the record.
+
+    The cell of the pursuers outside ``estimate`` (``V_E ∩ arena`` in an
+    arena), as :func:`pursuit.policies.outside_cell` builds it; in the plane,
+    one that :func:`~pursuit.arena_cells.proves_unbounded` proves unbounded
+    is left to be built when :attr:`Plan.cell` is read.
+    """
+    inside = pursuers_inside(estimate, P, CONTAINS_TOL)
+    outside = P[~inside]
+    if not outside.shape[0]:
+        return Plan(U, None, inside, fallback)
+    if arena is None and proves_unbounded(estimate, outside):
+        return Plan(U, None, inside, fallback, unbounded=lambda: reachable_set(estimate, outside))
+    return Plan(U, reachable_set(estimate, outside, arena), inside, fallback)
 
 
 def shared_plan(policy: Policy, estimate: Ellipsoid, P: np.ndarray, arena: Any = None) -> Plan:
     """The policy's plan on one estimate for all pursuers (the cell, in ``arena``, built if not given)."""
     d = decide(policy, estimate, P)
+    U = np.asarray(d.velocities, dtype=float)
     if d.cell is None:
-        cell, inside = outside_cell(estimate, P, arena)
-    else:
-        cell, inside = d.cell, np.asarray(estimate.contains(P, tol=CONTAINS_TOL), dtype=bool)
-    return Plan(np.asarray(d.velocities, dtype=float), cell, inside, bool(d.fallback))
+        return recorded_plan(U, estimate, P, arena, bool(d.fallback))
+    return Plan(U, d.cell, pursuers_inside(estimate, P, CONTAINS_TOL), bool(d.fallback))
 
 
 def area_increase(estimate: Ellipsoid, plan: Plan, P_next: np.ndarray, arena: Any = None) -> float:
@@ -94,9 +166,10 @@ def area_increase(estimate: Ellipsoid, plan: Plan, P_next: np.ndarray, arena: An
 
     With an ``arena`` the cells are ``V_E ∩ arena`` (``plan.cell`` must be built in it too).
     """
-    S = plan.cell
-    if S is None or np.any(plan.inside) or not S.bounded:
+    if not plan.bounded or np.any(plan.inside):
         return float("nan")
+    S = plan.cell
+    assert S is not None
     if np.any(estimate.contains(P_next, tol=CONTAINS_TOL)):
         return float("nan")
     try:
@@ -193,7 +266,7 @@ class PursuerEstimates:
             U[i] = np.asarray(d.velocities, dtype=float)[i]
             fallback |= bool(d.fallback)
             if own is not None and self.mode == "neighbours":
-                near = None if own.inside[i] else cell_neighbours(own.cell, P, i)
+                near = None if own.inside[i] or not own.bounded else cell_neighbours(own.cell, P, i)
                 self.undefined += near is None
                 self.neighbours[i] = self.neighbours[i] if near is None else near
             plan = own if i == view else plan

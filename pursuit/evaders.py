@@ -48,7 +48,7 @@ import numpy as np
 from setmem import Ellipsoid
 
 from ._vocabulary import check_speed
-from .arena_cells import reachable_set
+from .arena_cells import proves_unbounded, reachable_set
 from .evaders_informed import FarEdgeEvader, GapOfMeanEvader
 from .protocols import Evader
 
@@ -152,6 +152,8 @@ class AreaMaximizingEvader(_Evader):
     name = "area_max"
 
     def __call__(self, position: np.ndarray, pursuers: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        if self.arena is None and proves_unbounded(None, pursuers, point=position):  # no cell to build
+            return self.speed * largest_gap_direction(position, pursuers)
         S = reachable_set(Ellipsoid.point(position), pursuers, self.arena)
         if not S.bounded:
             return self.speed * largest_gap_direction(position, pursuers)

@@ -41,7 +41,7 @@ import numpy as np
 from setmem import Ellipsoid
 
 from ._vocabulary import POLICIES, check_choice, check_speed, check_speeds, label_of
-from .arena_cells import clipped_voronoi_facets, reachable_set, wall_halfplanes
+from .arena_cells import clipped_voronoi_facets, pursuers_inside, reachable_set, wall_halfplanes
 from .cells import FluxMethod, check_flux_method
 from .errors import UnboundedCellError
 from .flux_step import FluxStep, broadcast_halfplanes, steer_against
@@ -78,7 +78,7 @@ def outside_cell(
         None when every pursuer is inside.
     inside : ndarray of bool, shape (N,)
     """
-    inside = np.asarray(estimate.contains(pursuers, tol=CONTAINS_TOL), dtype=bool)
+    inside = pursuers_inside(estimate, pursuers, CONTAINS_TOL)
     outside = pursuers[~inside]
     return (reachable_set(estimate, outside, arena) if outside.shape[0] else None), inside
 

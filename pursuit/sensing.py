@@ -84,6 +84,11 @@ __all__ = ["NOISE_BIASES", "NOISE_BOUNDS", "NOISE_DRAWS", "SENSING_MODES", "Sens
 BOUND_ALLOWANCE = 1e-12
 
 
+def _row_norms(D: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(D, axis=1)`` of a real (m, d) array, bit for bit (same formula, less overhead)."""
+    return np.sqrt(np.add.reduce(D * D, axis=1))
+
+
 def _ball_noise(radius: float, d: int, draw: str, rng: np.random.Generator) -> np.ndarray:
     """A draw in (``"uniform"``) or on (``"boundary"``) the ball of ``radius``; ``"mixed"``: either."""
     g = rng.standard_normal(d)
@@ -196,18 +201,18 @@ class Sensing:
             (independent) measurements ``y = e + w``, ``|w| <= r``.
         """
         d = evader.shape[0]
-        dist = np.linalg.norm(pursuers - evader, axis=1)
-        reach = np.linalg.norm(pursuers - predicted.center, axis=1) + float(np.sqrt(predicted.eig[0][-1]))
+        dist = _row_norms(pursuers - evader)
+        reach = _row_norms(pursuers - predicted.center) + float(np.sqrt(predicted.eig[0][-1]))
         if self.mode == "shared":
-            sensors = [(int(np.argmin(dist)), float(dist.min()))]
+            sensors = [(int(dist.argmin()), float(dist.min()))]
         else:
             sensors = list(enumerate(dist.tolist()))
         out = []
         for i, di in sensors:
             y = self._sample(evader, di, pursuers[i], predicted, rng)
             if self.mode == "shared":
-                from_y = np.min(np.linalg.norm(pursuers - y, axis=1))
-                from_prior = float(np.min(reach))
+                from_y = _row_norms(pursuers - y).min()
+                from_prior = float(reach.min())
             else:
                 from_y = float(np.linalg.norm(pursuers[i] - y))
                 from_prior = float(reach[i])

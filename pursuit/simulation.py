@@ -48,11 +48,11 @@ from setmem import Ellipsoid, minkowski_sum
 from ._vocabulary import FILTERS, POLICIES, RngLike, as_rng, label_of
 from .config import PursuitConfig
 from .confine import confine_velocities
-from .estimates import ESTIMATES, Plan, PursuerEstimates, shared_plan
+from .estimates import ESTIMATES, Plan, PursuerEstimates, recorded_plan, shared_plan
 from .estimates import area_increase as _area_increase  # the loop's name for it (tests patch it)
 from .evaders import as_evader
 from .filters import make_filter
-from .policies import CONTAINS_TOL, outside_cell
+from .policies import CONTAINS_TOL
 from .protocols import Evader, Filter
 from .results import EpisodeResult
 
@@ -82,7 +82,7 @@ class EpisodeStepper:
         As in :func:`simulate`; ``evader`` None: every :meth:`step` is given
         the evader's velocity (labelled ``"external"``).
     record : bool
-        Keep :func:`simulate`'s records (one or two cell constructions per
+        Keep :func:`simulate`'s records (at most two cell constructions per
         step); False: the state only, the policy asked only when used.
     """
 
@@ -121,9 +121,10 @@ class EpisodeStepper:
         self.records: dict[str, list[Any]] = {k: [] for k in _RECORDED}
         self.increases: list[float] = []
         self._plan: Plan | None = None
+        self._moved_distance = self.distance()  # of the current positions (they change in _interval only)
         if self.recording:
             self._record(self.plan())
-        self.capture_time = 0.0 if self.distance() <= cfg.capture_radius else None  # starts captured
+        self.capture_time = 0.0 if self._moved_distance <= cfg.capture_radius else None  # starts captured
 
     @property
     def captured(self) -> bool:
@@ -151,8 +152,9 @@ class EpisodeStepper:
             U = np.array(given, dtype=float)
             if U.shape != P.shape or not np.all(np.isfinite(U)):
                 raise ValueError(f"pursuer velocities must be finite, of shape {P.shape}; got {given!r}")
-            no_cell = (None, np.zeros(P.shape[0], dtype=bool))  # nothing recorded: no cell needed
-            return Plan(U, *(outside_cell(estimate, P, self.arena) if self.recording else no_cell), False)
+            if self.recording:
+                return recorded_plan(U, estimate, P, self.arena, False)
+            return Plan(U, None, np.zeros(P.shape[0], dtype=bool), False)  # nothing recorded: no cell needed
         if isinstance(self.filter, PursuerEstimates):
             return self.filter.plan(self.policy, P, self.arena)
         return shared_plan(self.policy, estimate, P, self.arena)
@@ -179,16 +181,17 @@ class EpisodeStepper:
     def _record(self, plan: Plan | None) -> None:
         """Append the current state; ``plan`` None at capture (no cell: area nan)."""
         E, rec = self.filter.estimate, self.records
-        area = float("nan") if plan is None else float("inf") if plan.cell is None else plan.cell.measure
+        area = float("nan") if plan is None else plan.measure
         e, P, fallback = self.evader_position, self.pursuer_positions, plan is not None and plan.fallback
-        row = [e.copy(), P.copy(), np.array(E.center), np.array(E.shape), area, self.distance()]
+        row = [e.copy(), P.copy(), np.array(E.center), np.array(E.shape), area, self._moved_distance]
         row += [float(E.eig[0][-1]), bool(E.contains(e, tol=CONTAINS_TOL)), fallback]
         for key, value in zip(_RECORDED, row, strict=True):
             rec[key].append(value)
 
     def distance(self) -> float:
         """Smallest true pursuer-evader distance."""
-        return float(np.min(np.linalg.norm(self.pursuer_positions - self.evader_position, axis=1)))
+        D = self.pursuer_positions - self.evader_position
+        return float(np.sqrt(np.add.reduce(D * D, axis=1)).min())  # np.linalg.norm(D, axis=1), bit for bit
 
     def _evader_velocity(self, given: Any, h: float) -> np.ndarray:
         """The evader's velocity (given, else its strategy's), checked: shape (d,), finite; confined.
@@ -228,7 +231,8 @@ class EpisodeStepper:
                 growth.append(_area_increase(self.filter.estimate, plan, P_next, arena=self.arena))
             self.evader_position = self.evader_position + h * v
             self.pursuer_positions = P_next
-            if self.distance() <= cfg.capture_radius:
+            self._moved_distance = self.distance()
+            if self._moved_distance <= cfg.capture_radius:
                 hit = (self.steps - 1) * cfg.dt + sub * h
                 break
         if self.recording:
