@@ -139,9 +139,14 @@ def test_icosphere_is_a_closed_oriented_unit_mesh():
     np.testing.assert_array_equal(icosphere(3)[0], v)  # cached
 
 
-# the N = 9 case is part of the long run only (`pytest -m slow`): ~1.3 s each on 2 cores
+# the N = 9 and disc cases are part of the long run only (`pytest -m slow`): seconds each on 2 cores
 @pytest.mark.parametrize(
-    "seed,n,kind", [(1, 6, "generic"), pytest.param(2, 9, "generic", marks=pytest.mark.slow), (3, 7, "disc")]
+    "seed,n,kind",
+    [
+        (1, 6, "generic"),
+        pytest.param(2, 9, "generic", marks=pytest.mark.slow),
+        pytest.param(3, 7, "disc", marks=pytest.mark.slow),
+    ],
 )
 def test_volume_matches_monte_carlo(seed, n, kind):
     # a moderate jitter keeps the cell compact, so that the box is well filled
@@ -196,7 +201,7 @@ def _fd_volume(make, x0, h):
     return g
 
 
-@pytest.mark.parametrize("seed,kind", [(5, "generic"), (6, "disc")])
+@pytest.mark.parametrize("seed,kind", [(5, "generic"), pytest.param(6, "disc", marks=pytest.mark.slow)])
 def test_flux_matches_finite_differences(seed, kind):
     mu, S, P = _config(seed, 6, kind)
     cell = _cell(mu, S, P)

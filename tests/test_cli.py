@@ -306,8 +306,9 @@ def test_user_error_in_process(name, tmp_path, capsys):
     assert not (tmp_path / "out" / "summary.json").exists()  # found before any episode ran
 
 
+@pytest.mark.slow
 def test_user_error_subprocess(tmp_path):
-    # one real process in the default run; every case in the slow one below
+    # one real process (the in-process tests above check every message; every case in a process below)
     argv, expected = error_argv("out an existing file", tmp_path)
     proc = run_cli(*argv)
     assert proc.returncode == 2

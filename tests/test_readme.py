@@ -15,7 +15,13 @@ def test_readme_has_python_examples():
     assert len(BLOCKS) >= 2
 
 
-@pytest.mark.parametrize("k", range(len(BLOCKS)))
+#: blocks that start worker processes (seconds each on 2 cores) run in the slow suite only
+SLOW = pytest.mark.slow
+
+
+@pytest.mark.parametrize(
+    "k", [pytest.param(k, marks=SLOW) if "workers=" in block else k for k, block in enumerate(BLOCKS)]
+)
 def test_readme_example_runs(k, tmp_path, monkeypatch):
     pytest.importorskip("matplotlib")
     import matplotlib
