@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import functools
+import itertools
+import math
 from typing import Any
 
 import numpy as np
@@ -29,6 +31,8 @@ INSIDE_RTOL = 1e-9
 COINCIDENT_RTOL = 1e-12
 #: Up to this many pursuers the coincidence check compares all pairs; above, a k-d tree's candidates.
 DISTINCT_PAIRS_MAX = 64
+#: Up to this many pursuers the pairs are first compared in plain floats (cheaper than numpy's calls).
+DISTINCT_FLOATS_MAX = 10
 
 
 def inside_or_on(estimate: Ellipsoid, P: np.ndarray, offsets: np.ndarray | None = None) -> np.ndarray:
@@ -102,7 +106,9 @@ def check_distinct(P: np.ndarray, index: np.ndarray, estimate: Ellipsoid, far: f
         return
     if far is None:
         far = float(np.abs(P - estimate.center).max())
-    size = far + float(np.sqrt(max(estimate.eig[0][-1], 0.0)))
+    size = far + math.sqrt(max(float(estimate.eig[0][-1]), 0.0))
+    if P.shape[0] <= DISTINCT_FLOATS_MAX and _all_apart(P.tolist(), COINCIDENT_RTOL * size):
+        return
     if P.shape[0] <= DISTINCT_PAIRS_MAX:
         i, j = _pairs(P.shape[0])  # the pairwise distances, vectorised
     else:
@@ -115,3 +121,25 @@ def check_distinct(P: np.ndarray, index: np.ndarray, estimate: Ellipsoid, far: f
     if gap.min() <= COINCIDENT_RTOL * size:
         k = int(np.argmin(gap))  # the first closest pair, as (i, j) with i < j
         raise InvalidConfigurationError(f"pursuers {int(index[i[k]])} and {int(index[j[k]])} coincide")
+
+
+def _all_apart(rows: list[list[float]], threshold: float) -> bool:
+    """True when every pair of ``rows`` is farther apart than ``threshold``.
+
+    The distances are numpy's of :func:`check_distinct`, bit for bit: exact squares
+    summed left to right, as numpy reduces 2 or 3 entries, and the correctly rounded
+    sqrt; so a False hands the same numbers to the numpy path, which names the pair.
+    """
+    pairs = itertools.combinations(rows, 2)
+    if len(rows[0]) == 2:
+        return all(
+            math.sqrt((ax - bx) * (ax - bx) + (ay - by) * (ay - by)) > threshold
+            for (ax, ay), (bx, by) in pairs
+        )
+    for a, b in pairs:
+        s = 0.0
+        for x, y in zip(a, b, strict=True):
+            s += (x - y) * (x - y)
+        if not math.sqrt(s) > threshold:
+            return False
+    return True

@@ -30,6 +30,7 @@ from scipy.spatial import HalfspaceIntersection, QhullError
 from setmem import Ellipsoid
 
 from ._pursuers import COINCIDENT_RTOL
+from ._trusted import trusted_reachable_set
 from .arena import Arena
 from .flux_step import broadcast_halfplanes
 from .reachable import SafeReachableSet
@@ -155,9 +156,10 @@ def cell_arena(arena: Arena, estimate: Ellipsoid) -> Arena:
 
 def reachable_set(estimate: Ellipsoid, P: Any, arena: Arena | None = None) -> SafeReachableSet:
     """``SafeReachableSet(estimate, P)``, in ``arena`` when one is given (``V_E ∩ cell_arena(arena, E)``)."""
+    # the public constructor's set; its type and shape checks skipped for the loop's float arrays
     if arena is None:
-        return SafeReachableSet(estimate, P)
-    return SafeReachableSet(estimate, P, arena=cell_arena(arena, estimate))
+        return trusted_reachable_set(estimate, P)
+    return trusted_reachable_set(estimate, P, cell_arena(arena, estimate))
 
 
 _LAST_INSIDE = threading.local()  # this thread's last pursuers_inside answer

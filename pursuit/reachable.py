@@ -13,13 +13,14 @@ passed through as keyword arguments.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from setmem import Ellipsoid
 
+from ._frame import SCALE_EXPONENT, Frame
 from ._pursuers import COINCIDENT_RTOL, INSIDE_RTOL, checked_pursuers, split_outside
 from .arena import Arena
 from .cell2d import Cell2D
@@ -28,78 +29,7 @@ from .cells import BoundaryMesh, BoundaryPiece, Cell, FluxMethod, touching_pairs
 from .errors import UnboundedCellError
 from .prefilter import PREFILTER_MIN, prefilter
 
-__all__ = ["COINCIDENT_RTOL", "INSIDE_RTOL", "SafeReachableSet"]
-
-#: Configurations whose size or centre lies outside ``[2^-SCALE_EXPONENT, 2^SCALE_EXPONENT]``
-#: are computed in a shifted frame scaled by a power of two (exact), so that no
-#: square over- or underflows; all others are computed as given.
-SCALE_EXPONENT = 64
-
-
-@dataclass(frozen=True)
-class _Frame:
-    """``x = shift + 2^exponent * x'``: the cell is computed in the primed coordinates.
-
-    The identity (``shift`` None, ``exponent`` 0) for every configuration of
-    ordinary size, so those are computed exactly as given.
-    """
-
-    shift: np.ndarray | None = None
-    exponent: int = 0
-
-    @classmethod
-    def of(cls, estimate: Ellipsoid, P: np.ndarray, far: float | None = None) -> _Frame:
-        """The frame of ``estimate`` and pursuers ``P``; ``far`` is ``max |P - mu|`` if already known."""
-        mu = estimate.center
-        if far is None:
-            far = float(np.abs(P - mu).max(initial=0.0))
-        spread = max(far, float(np.sqrt(max(estimate.eig[0][-1], 0.0))))
-        centre = float(np.abs(mu).max())
-        lo, hi = 2.0**-SCALE_EXPONENT, 2.0**SCALE_EXPONENT
-        if lo <= spread <= hi and centre <= hi:
-            return cls()
-        exponent = int(np.frexp(spread)[1]) if spread > 0 else 0
-        return cls(np.array(mu), exponent)
-
-    @property
-    def identity(self) -> bool:
-        return self.shift is None
-
-    def estimate(self, E: Ellipsoid) -> Ellipsoid:
-        if self.shift is None:
-            return E
-        return Ellipsoid(np.zeros(E.dim), np.ldexp(np.asarray(E.shape), -2 * self.exponent))
-
-    def points_in(self, X: np.ndarray) -> np.ndarray:
-        return X if self.shift is None else np.ldexp(X - self.shift, -self.exponent)
-
-    def points_out(self, X: np.ndarray) -> np.ndarray:
-        return X if self.shift is None else self.shift + np.ldexp(X, self.exponent)
-
-    def walls(self, arena: Arena) -> tuple[np.ndarray, np.ndarray]:
-        """The arena's walls ``(G, h')`` in the primed frame: ``G x' <= (h - G shift) 2^-exponent``."""
-        G, h = arena.normals, arena.offsets
-        if self.shift is None:
-            return G, h
-        return G, np.ldexp(h - G @ self.shift, -self.exponent)
-
-    def scaled(self, x: Any, power: int) -> Any:
-        """``x * 2^(exponent * power)``: a measure (power d) or a flux (power d - 1).
-
-        Raises ``OverflowError`` when a nonzero value leaves the range of
-        normal floats (a volume of 1e450 is not a number we can return).
-        """
-        if self.shift is None:
-            return x
-        with np.errstate(over="ignore", under="ignore"):
-            y = np.ldexp(x, self.exponent * power)
-        lost = (np.abs(y) > np.finfo(float).max) | ((np.abs(y) < np.finfo(float).tiny) & (np.asarray(x) != 0))
-        if np.any(lost):
-            raise OverflowError(
-                f"a measure or flux of this configuration (size 2^{self.exponent}) is outside the range of "
-                "floating-point numbers; rescale the coordinates"
-            )
-        return y
+__all__ = ["COINCIDENT_RTOL", "INSIDE_RTOL", "SCALE_EXPONENT", "SafeReachableSet"]
 
 
 class SafeReachableSet:
@@ -174,9 +104,18 @@ class SafeReachableSet:
             raise TypeError(f"estimate must be a setmem.Ellipsoid, got {type(estimate).__name__}")
         P = checked_pursuers(estimate, pursuers)
         _check_arena(arena, estimate.dim)
+        self._build(estimate, P, arena, accuracy)
+
+    def _build(
+        self, estimate: Ellipsoid, P: np.ndarray, arena: Arena | None, accuracy: dict[str, Any]
+    ) -> None:
+        """The set of validated inputs: ``P`` a read-only float (N, d) array, ``arena`` None or of dim d.
+
+        Also the body of :func:`pursuit._trusted.trusted_reachable_set` (data the loop made).
+        """
         offsets = P - estimate.center  # once: the frame's spread, the inside and coincidence tests
         far = float(np.abs(offsets).max(initial=0.0))
-        frame = _Frame.of(estimate, P, far)
+        frame = Frame.of(estimate, P, far)
         local = frame.estimate(estimate)
         P_local = frame.points_in(P)
         inside, outside = split_outside(local, P_local, (offsets, far) if frame.identity else None)

@@ -70,6 +70,7 @@ same draws from ``rng``, in the same order).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -153,16 +154,19 @@ class Sensing:
         r = self.factor * distance
         return max(self.floor, r) if self.floor > 0 else r
 
-    def _bound(self, from_y: float, from_prior: float, distance: float) -> float:
+    def _bound(self, from_y: float, prior: _Prior, i: int | None, distance: float) -> float:
         """The filter's noise radius, plus the rounding allowance.
 
-        Guaranteed (module doc): from ``from_y = |p - y|`` and ``from_prior =
-        |p - mu| + sqrt(lambda_max)``; known: :meth:`radius` of the true ``distance``.
+        Guaranteed (module doc): from ``from_y = |p - y|`` and the prior's
+        ``|p - mu| + sqrt(lambda_max)`` (of pursuer ``i``; None: the smallest);
+        known: :meth:`radius` of the true ``distance``.
         """
         if self.bound == "known":
             bound = self.radius(distance)
         else:
-            bound = self.radius(min(from_y / (1.0 - self.factor), from_prior))
+            y_side = from_y / (1.0 - self.factor)
+            # min(y_side, prior) without the prediction's eigenvalues when a lower bound already loses
+            bound = self.radius(y_side if y_side < prior.lower(i) else min(y_side, prior.value(i)))
         return bound * (1.0 + BOUND_ALLOWANCE) + BOUND_ALLOWANCE
 
     def _sample(
@@ -202,7 +206,7 @@ class Sensing:
         """
         d = evader.shape[0]
         dist = _row_norms(pursuers - evader)
-        reach = _row_norms(pursuers - predicted.center) + float(np.sqrt(predicted.eig[0][-1]))
+        prior = _Prior(_row_norms(pursuers - predicted.center), predicted)
         if self.mode == "shared":
             sensors = [(int(dist.argmin()), float(dist.min()))]
         else:
@@ -211,12 +215,10 @@ class Sensing:
         for i, di in sensors:
             y = self._sample(evader, di, pursuers[i], predicted, rng)
             if self.mode == "shared":
-                from_y = _row_norms(pursuers - y).min()
-                from_prior = float(reach.min())
+                from_y, k = float(_row_norms(pursuers - y).min()), None
             else:
-                from_y = float(np.linalg.norm(pursuers[i] - y))
-                from_prior = float(reach[i])
-            out.append(Measurement(y, Ellipsoid.ball(np.zeros(d), self._bound(from_y, from_prior, di))))
+                from_y, k = float(np.linalg.norm(pursuers[i] - y)), i
+            out.append(Measurement(y, Ellipsoid.ball(np.zeros(d), self._bound(from_y, prior, k, di))))
         return out
 
     def measure_pursuer(
@@ -243,6 +245,44 @@ class Sensing:
         """
         distance = float(np.linalg.norm(pursuer - evader))
         y = self._sample(evader, distance, pursuer, predicted, rng)
-        reach = float(np.linalg.norm(pursuer - predicted.center)) + float(np.sqrt(predicted.eig[0][-1]))
-        bound = self._bound(float(np.linalg.norm(pursuer - y)), reach, distance)
+        prior = _Prior(np.array([np.linalg.norm(pursuer - predicted.center)]), predicted)
+        bound = self._bound(float(np.linalg.norm(pursuer - y)), prior, 0, distance)
         return Measurement(y, Ellipsoid.ball(np.zeros(evader.shape[0]), bound))
+
+
+class _Prior:
+    """The prior's bound ``|p_i - mu| + sqrt(lambda_max)`` of a prediction ``E(mu, Q)``, lazily.
+
+    ``lambda_max`` needs an eigendecomposition; a bound compared with it often
+    loses to a cheap lower bound: ``lambda_max >= tr(Q) / d``, and the
+    computed ``lambda_max`` is within ``d eps lambda_max`` of the exact one
+    (LAPACK's backward error), so :meth:`lower` (that bound less ``1e-9``
+    relative, far above every rounding) never exceeds :meth:`value`.
+
+    Parameters
+    ----------
+    norms : ndarray, shape (N,)
+        ``|p_i - mu|``.
+    predicted : setmem.Ellipsoid
+    """
+
+    __slots__ = ("_lower", "_predicted", "_value", "norms")
+
+    def __init__(self, norms: np.ndarray, predicted: Ellipsoid) -> None:
+        self.norms, self._predicted = norms, predicted
+        self._value: np.ndarray | None = None
+        self._lower: float | None = None
+
+    def lower(self, i: int | None) -> float:
+        """A lower bound on :meth:`value` from the trace (no eigendecomposition)."""
+        if self._lower is None:
+            diagonal = np.asarray(self._predicted.shape).diagonal().tolist()
+            self._lower = math.sqrt(max(sum(diagonal) / len(diagonal), 0.0))
+        near = float(self.norms.min() if i is None else self.norms[i])
+        return (near + self._lower) * (1.0 - 1e-9)
+
+    def value(self, i: int | None) -> float:
+        """``|p_i - mu| + sqrt(lambda_max)`` (``i`` None: the smallest), as computed before, bit for bit."""
+        if self._value is None:
+            self._value = self.norms + float(np.sqrt(self._predicted.eig[0][-1]))
+        return float(self._value.min() if i is None else self._value[i])

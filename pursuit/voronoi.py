@@ -10,6 +10,9 @@ scipy's Qhull, independently of :mod:`pursuit`'s cells.
 
 from __future__ import annotations
 
+import itertools
+import math
+
 import numpy as np
 
 __all__ = ["voronoi_facets"]
@@ -18,6 +21,8 @@ __all__ = ["voronoi_facets"]
 FACET_RTOL = 1e-9
 #: The facet normals surround the origin when every hull plane is this far beyond it.
 SURROUND_ATOL = 1e-12
+#: In 2-D a widest angular gap this far (radians) from pi decides :func:`_surrounded` without Qhull.
+SURROUND_GAP = 1e-6
 #: A pursuer within this (relative) distance of ``mu`` is at ``mu``.
 AT_MU_RTOL = 1e-14
 
@@ -34,11 +39,32 @@ def _surrounded(A: np.ndarray) -> bool:
     N, d = A.shape
     if N <= d:
         return False
+    verdict = _surrounded_2d(A) if d == 2 else None
+    if verdict is not None:
+        return verdict
     try:
         hull = ConvexHull(A / np.linalg.norm(A, axis=1)[:, None])
     except QhullError:  # all directions in a hyperplane through 0: an unbounded slab or half-space
         return False
     return bool(np.all(hull.equations[:, -1] < -SURROUND_ATOL))
+
+
+def _surrounded_2d(A: np.ndarray) -> bool | None:
+    """:func:`_surrounded` of 2-D directions ``A`` (N, 2) from their widest angular gap, None if too close.
+
+    Unit vectors on the circle are all vertices of their hull, whose edges join angular
+    neighbours; the edge across a gap ``g`` lies at distance ``cos(g / 2)`` from 0.  So the
+    directions surround 0 strictly iff the widest gap ``G < pi``, and Qhull's verdict (every
+    ``c < -SURROUND_ATOL``, computed to ~1e-15) is that of ``G`` whenever ``|G - pi| >
+    SURROUND_GAP``; nearer to ``pi``, or for non-finite rows, None: the caller asks Qhull.
+    """
+    ang = sorted(math.atan2(y, x) for x, y in A.tolist())
+    if not all(math.isfinite(a) for a in ang):
+        return None
+    widest = max([b - a for a, b in itertools.pairwise(ang)] + [ang[0] + 2.0 * math.pi - ang[-1]])
+    if abs(widest - math.pi) <= SURROUND_GAP:
+        return None
+    return widest < math.pi
 
 
 def _facet_2d(pts: np.ndarray) -> tuple[float, np.ndarray] | None:
@@ -126,9 +152,12 @@ def _fill_facets(
         its centroid (:func:`_facet_2d`, :func:`_facet_3d`); the other rows are left as they are.
     """
     size = 1.0 + float(np.abs(V).max())
-    for i in rows:
-        nrm = np.linalg.norm(A[i])
-        pts = V[np.abs(V @ A[i] - b[i]) <= FACET_RTOL * nrm * size]
-        facet = _facet_2d(pts) if V.shape[1] == 2 else _facet_3d(pts, A[i] / nrm)
+    rows = np.asarray(rows, dtype=int)
+    # every row's plane test at once; only which vertices pass matters, and it is far from the edge
+    # (on-facet residuals are round-off, off-facet ones the polytope's size)
+    on = np.abs(V @ A[rows].T - b[rows]) <= FACET_RTOL * np.sqrt((A[rows] * A[rows]).sum(axis=1)) * size
+    for k, i in enumerate(rows.tolist()):
+        pts = V[on[:, k]]
+        facet = _facet_2d(pts) if V.shape[1] == 2 else _facet_3d(pts, A[i] / np.linalg.norm(A[i]))
         if facet is not None:
             measure[i], centroid[i] = facet

@@ -494,3 +494,52 @@ def test_filter_never_loses_the_truth_under_biased_noise(estimates, mode, d, bia
         assert worst <= 1.0 + 1e-9
         if estimates != "shared":
             assert res.meta["estimate_violations"] == [0] * len(sc.pursuers)
+
+
+def _reference_bound(sensing, pursuers, y, predicted, k):
+    """The guaranteed bound of the module doc, lambda_max from numpy's eigvalsh (independent of setmem)."""
+    near = np.linalg.norm(pursuers - y, axis=1)
+    prior = np.linalg.norm(pursuers - predicted.center, axis=1) + np.sqrt(
+        np.linalg.eigvalsh(predicted.shape)[-1]
+    )
+    from_y, from_prior = (near.min(), prior.min()) if k is None else (near[k], prior[k])
+    return sensing.radius(min(from_y / (1 - sensing.factor), from_prior)) * (1 + 1e-12) + 1e-12
+
+
+@pytest.mark.parametrize("mode", SENSING_MODES)
+@pytest.mark.parametrize("d", [2, 3])
+def test_lazy_prior_bound_equals_the_formula_whichever_side_wins(mode, d):
+    """The prior's eigenvalues are read only when needed; the bound is the formula's either way."""
+    rng = np.random.default_rng(11)
+    sides = set()
+    for t in range(300):
+        A = rng.normal(size=(d, d)) * 10.0 ** rng.uniform(-2, 1.5)
+        predicted = Ellipsoid(rng.normal(size=d), A @ A.T if t % 7 else np.zeros((d, d)))
+        e = predicted.center + 0.3 * rng.normal(size=d) * np.sqrt(np.linalg.eigvalsh(predicted.shape)[-1])
+        P = e + rng.normal(size=(int(rng.integers(1, 6)), d)) * 10.0 ** rng.uniform(-1, 2)
+        S = Sensing(factor=float(rng.uniform(0.0, 0.6)), mode=mode, draw="mixed")
+        for k, m in enumerate(S.measure(e, P, predicted, np.random.default_rng(t))):
+            ref = _reference_bound(S, P, m.y, predicted, None if mode == "shared" else k)
+            assert np.sqrt(m.noise.shape[0, 0]) == pytest.approx(ref, rel=1e-13)
+            near = np.linalg.norm(P - m.y, axis=1)
+            prior = np.linalg.norm(P - predicted.center, axis=1) + np.sqrt(
+                np.linalg.eigvalsh(predicted.shape)[-1]
+            )
+            i = slice(None) if mode == "shared" else k
+            sides.add(bool(np.min(near[i]) / (1 - S.factor) < np.min(prior[i])))
+    assert sides == {True, False}  # both sides of the min were exercised
+
+
+def test_prior_lower_bound_never_exceeds_the_value():
+    """``sqrt(tr Q / d)`` less 1e-9 relative is below the computed ``sqrt(lambda_max)``, flat shapes too."""
+    from pursuit.sensing import _Prior
+
+    rng = np.random.default_rng(3)
+    for t in range(2000):
+        d = 2 + t % 2
+        w = 10.0 ** rng.uniform(-12, 6, d) * (rng.random(d) > 0.2)  # some flat axes
+        V = np.linalg.qr(rng.normal(size=(d, d)))[0]
+        E = Ellipsoid(rng.normal(size=d), (V * w) @ V.T)
+        prior = _Prior(rng.uniform(0.0, 10.0, 4), E)
+        for i in (None, 0, 3):
+            assert prior.lower(i) <= prior.value(i)
