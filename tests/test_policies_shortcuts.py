@@ -48,10 +48,11 @@ def random_configuration(rng):
     return E, Q[~E.contains(Q, tol=CONTAINS_TOL)]
 
 
-def test_proves_unbounded_is_sound_against_a_dense_scan_and_the_cell():
+@pytest.mark.parametrize("cases", [200, pytest.param(2000, marks=pytest.mark.slow)])
+def test_proves_unbounded_is_sound_against_a_dense_scan_and_the_cell(cases):
     rng = np.random.default_rng(11)
     proven = unbounded = 0
-    for _ in range(600):
+    for _ in range(cases):
         E, Q = random_configuration(rng)
         if not len(Q):
             continue
@@ -60,7 +61,7 @@ def test_proves_unbounded_is_sound_against_a_dense_scan_and_the_cell():
         if proves_unbounded(E, Q):
             proven += 1
             assert margin > 0 and not S.bounded
-    assert proven >= 0.9 * unbounded > 50  # and it finds nearly all of them
+    assert proven >= 0.9 * unbounded > cases / 12  # and it finds nearly all of them
 
 
 def test_proves_unbounded_for_a_point_is_the_ordinary_voronoi_cell():
