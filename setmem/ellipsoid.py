@@ -18,11 +18,11 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import special
 
 from . import projection, sampling
 from ._linalg import eigh
-from ._tolerances import off_hull, rank_tolerance
+from ._membership import gauge_rows, points
+from ._tolerances import rank_tolerance
 from ._validation import (
     PROJECTION_METHODS,
     Eig,
@@ -191,6 +191,8 @@ class Ellipsoid:
     @property
     def volume(self) -> float:
         """Lebesgue measure ``omega_d sqrt(det Q)`` (area in 2-D); 0 if degenerate."""
+        from scipy import special  # here, not at import: scipy.special is ~40 % of `import setmem`
+
         w, d = self.eig[0], self.dim  # in logs: the product of eigenvalues under/overflows at extreme scales
         log_vol = 0.5 * float(np.log(np.maximum(w, 1e-300)).sum()) - float(special.gammaln(d / 2 + 1))
         log_vol += 0.5 * d * math.log(math.pi)
@@ -222,14 +224,8 @@ class Ellipsoid:
         ``x`` is one point ``(d,)`` or ``(d, 1)`` (returns a float) or rows ``(m, d)``, a row
         ``(1, d)`` a batch of one (returns ``(m,)``).  A point is in ``E`` exactly when its gauge is <= 1.
         """
-        X, single = as_points(x, self.dim)
-        w, V = self.eig
-        Z = (X - self._center) @ V
-        pos = w > 0
-        g2 = np.sum((Z[:, pos] / np.sqrt(w[pos])) ** 2, axis=1)  # scaled before squaring: no underflow
-        if not np.all(pos):  # off the hull by more than its round-off allowance: outside
-            g2 = np.where(off_hull(Z, w, pos, self._center, X), np.inf, g2)
-        g = np.sqrt(g2)
+        X, single = points(x, len(self._center))  # a fast path for float arrays (setmem._membership)
+        g = gauge_rows(self._center, self.eig, X)
         return float(g[0]) if single else g
 
     def contains(self, x: ArrayLike, tol: float = 1e-9) -> Any:
@@ -248,8 +244,9 @@ class Ellipsoid:
         tol = float(tol)
         if not tol >= 0:
             raise ValueError(f"tol must be a number >= 0, got {tol!r}")
-        g = self.gauge(x)
-        return bool(g * g <= 1.0 + tol) if np.ndim(g) == 0 else (g * g <= 1.0 + tol)
+        X, single = points(x, len(self._center))
+        g = gauge_rows(self._center, self.eig, X)
+        return bool(g[0] * g[0] <= 1.0 + tol) if single else (g * g <= 1.0 + tol)
 
     def support(self, direction: ArrayLike) -> Any:
         """Support function ``h(u) = c^T u + sqrt(u^T Q u)``; ``u`` as in :meth:`gauge`, rows vectorised."""

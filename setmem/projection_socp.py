@@ -11,6 +11,9 @@ keeps its own problems, one per dimension, in a :class:`threading.local`
 (built on first use in that thread, then re-solved): a call in one thread
 cannot change the data of a solve in another, and a loop over many points
 still pays for one build per dimension.
+
+cvxpy is imported on the first build, not with :mod:`setmem`: most users never
+pose the SOCP and the import costs most of ``import setmem``.
 """
 
 from __future__ import annotations
@@ -19,12 +22,13 @@ import threading
 import warnings
 from typing import TYPE_CHECKING, Any, NamedTuple, cast
 
-import cvxpy as cp
 import numpy as np
 
 from ._validation import FloatArray
 
 if TYPE_CHECKING:
+    import cvxpy as cp
+
     from .ellipsoid import Ellipsoid
 
 __all__ = ["ProjectionSOCP", "closest_socp", "projection_socp"]
@@ -53,6 +57,8 @@ class ProjectionSOCP(NamedTuple):
         The squared objective keeps the solver accurate when ``q`` is inside (a
         zero optimum of the non-smooth norm is only found to ~sqrt(tolerance)).
         """
+        import cvxpy as cp  # lazy: see the module docstring
+
         u = cp.Variable(dim)
         L = cp.Parameter((dim, dim))
         r = cp.Parameter(dim)
@@ -75,6 +81,8 @@ def projection_socp(dim: int) -> ProjectionSOCP:
 
 def _best_point(socp: ProjectionSOCP) -> FloatArray | None:
     """Solve at each of ``_TOLERANCES``; the feasible ``u`` of least objective, or ``None``."""
+    import cvxpy as cp  # already imported by ProjectionSOCP.build
+
     problem, u, L, r = socp
     best, best_val = None, np.inf
     for tol in _TOLERANCES:

@@ -36,7 +36,10 @@ re-solved from the last iterate when a solve stalls
 that frame with the rounding of the pulled-back constraints allowed for.
 
 Each problem is built once per size ``(m, r, K)`` with cvxpy ``Parameter``s
-(it is DPP) and re-solved.
+(it is DPP) and re-solved.  cvxpy and Clarabel are imported when the first
+problem is built (or a backend name below is first read), not with
+:mod:`setmem`: they cost most of its import, and the closed-form methods
+never need them.
 
 Two backends solve it: :class:`~setmem.sdp_problem.OuterImageSDP`
 (``backend="cvxpy"``), the readable reference that sets the ``Parameter``
@@ -62,12 +65,27 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Sequence
-from typing import Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from numpy.typing import ArrayLike
 
-from .sdp_clarabel import CLARABEL_STATUS, FastOuterImageSDP, clarabel_status
 from .sdp_problem import OuterImageSDP, Quadric, SDPResult
+
+if TYPE_CHECKING:
+    from .sdp_clarabel import CLARABEL_STATUS, FastOuterImageSDP, clarabel_status
+
+# names of :mod:`setmem.sdp_clarabel` (which imports cvxpy and Clarabel) re-exported on first access
+_LAZY = frozenset({"CLARABEL_STATUS", "FastOuterImageSDP", "clarabel_status"})
+
+
+def __getattr__(name: str) -> Any:
+    """``CLARABEL_STATUS``, ``FastOuterImageSDP``, ``clarabel_status``: imported on first access (PEP 562)."""
+    if name in _LAZY:
+        from . import sdp_clarabel
+
+        return getattr(sdp_clarabel, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "BACKENDS",
@@ -126,6 +144,8 @@ class SDPProblems:
         key = (m, r, K)
         problem = self._problems.get(key)
         if problem is None:
+            from .sdp_clarabel import FastOuterImageSDP  # lazy: see the module docstring
+
             cls = FastOuterImageSDP if self.backend == "clarabel" else OuterImageSDP
             problem = self._problems[key] = cls(m, r, K)
         return problem

@@ -8,6 +8,9 @@ problem of each size ``(m, r, K)`` is built and re-solved.
 
 A solve assigns the ``Parameter`` values: the problem is mutable state, owned
 by one :class:`setmem.sdp.SDPProblems` (never shared between threads).
+
+cvxpy is imported when a problem is built, not with :mod:`setmem` (it costs
+most of ``import setmem``, and the closed-form methods never need it).
 """
 
 from __future__ import annotations
@@ -17,7 +20,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import cvxpy as cp
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -81,6 +83,8 @@ class SDPResult:
     @property
     def optimal(self) -> bool:
         """True only for a solve certified optimal (``"optimal"``)."""
+        import cvxpy as cp  # a result comes from a solve: cvxpy is imported already
+
         return self.status == cp.OPTIMAL
 
     @property
@@ -117,6 +121,8 @@ class OuterImageSDP:
     """
 
     def __init__(self, m: int, r: int, K: int) -> None:
+        import cvxpy as cp  # lazy: see the module docstring
+
         self.m, self.r, self.K = m, r, K
         self.T = cp.Parameter((r, m), name="T")
         self.P = [cp.Parameter((m, m), symmetric=True, name=f"P{k}") for k in range(K)]
@@ -130,6 +136,8 @@ class OuterImageSDP:
         self.problem = cp.Problem(cp.Maximize(cp.log_det(self.G)), [self._lmi() >> 0])
 
     def _lmi(self) -> Any:
+        import cvxpy as cp
+
         m, r, K, tau = self.m, self.r, self.K, self.tau
         X = sum(tau[k] * self.P[k] for k in range(K))
         bq = sum(tau[k] * self.q[k] for k in range(K))
@@ -147,6 +155,8 @@ class OuterImageSDP:
 
     def solve(self, T: ArrayLike, quadrics: Sequence[Quadric]) -> SDPResult:
         """Solve for the image under ``T`` of ``{z | f_k(z) <= 0}``; quadrics as ``(P, q, s)``."""
+        import cvxpy as cp
+
         self.T.value = T
         s = np.empty(self.K)
         for k, (P, q, sk) in enumerate(quadrics):
@@ -184,6 +194,8 @@ class OuterImageSDP:
 
     def conic_data(self, p: FloatArray) -> tuple[dict[str, Any], Any, Any]:
         """cvxpy's Clarabel data ``(data, chain, inverse_data)`` at the parameter vector ``p``."""
+        import cvxpy as cp
+
         self.assign(p)
         data, chain, inverse = self.problem.get_problem_data(cp.CLARABEL, solver_opts={})
         return data, chain, inverse

@@ -515,3 +515,84 @@ def test_public_numerics_shared_with_pursuit():
     phi = np.sum(w[pos] * Z[:, pos] ** 2 / (w[pos] + t[:, None]) ** 2, axis=1)
     assert np.all(t[phi0 <= 1.0] == 0.0) and np.all(t[phi0 > 1.0] > 0.0)
     np.testing.assert_allclose(phi[phi0 > 1.0], 1.0, rtol=1e-12)
+
+
+def _membership_cases(rng):
+    """Ellipsoids of every kind: full (generic, round, thin, d = 1..4), flat, a point, nearly flat."""
+    cases = [random_ellipsoid(kind, d, rng)[0] for kind in KINDS for d in (1, 2, 3, 4)]
+    cases += [Ellipsoid(c, Q) for _, c, Q in DEGENERATE]
+    w_min = 1e3 * np.finfo(float).eps  # just above the rank tolerance of a unit shape: kept, not flat
+    cases.append(Ellipsoid(np.array([0.5, -0.25]), np.diag([w_min, 1.0])))
+    return cases
+
+
+def _membership_inputs(E, rng):
+    """Points as users pass them: inside, on the boundary (+-2 ulp), far, on a flat hull, all layouts."""
+    d, c = E.dim, E.center
+    U = unit_sphere(12, d, rng)
+    L = E.sqrt_shape
+    boundary = c + U @ L.T
+    X = np.vstack(
+        [
+            boundary,
+            np.nextafter(boundary, np.inf),
+            np.nextafter(np.nextafter(boundary, -np.inf), -np.inf),
+            c + 0.5 * U @ L.T,
+            c + 3.0 * rng.standard_normal((4, d)),
+            c + 1e-15 * rng.standard_normal((3, d)),  # off a flat hull by round-off only
+            c[None, :],
+        ]
+    )
+    F = np.asfortranarray(X)
+    yield from (X, X[0], X[-1], X[:1], X[:0], X[::3], F, F[2], X.tolist(), X[0].tolist())
+    yield X.astype(np.float32)
+    yield X.astype(int)
+    yield X[0].reshape(d, 1)
+    if d == 1:
+        yield float(X[0, 0])
+
+
+def test_fast_gauge_and_contains_are_bit_equal_to_the_general_path():
+    """The float64 fast path of gauge/contains gives the same bits as the reference path on every input."""
+    from setmem._membership import fast_points, gauge_general
+    from setmem._validation import as_points
+
+    rng = np.random.default_rng(2611)
+    n_fast = 0
+    for E in _membership_cases(rng):
+        for x in _membership_inputs(E, rng):
+            ref = np.asarray(gauge_general(E.center, E.eig, x))
+            got = np.asarray(E.gauge(x))
+            assert got.shape == ref.shape and got.tobytes() == ref.tobytes(), (E, x)
+            for tol in (0.0, 1e-9, 1e-3):
+                want = bool(ref * ref <= 1.0 + tol) if ref.ndim == 0 else ref * ref <= 1.0 + tol
+                have = E.contains(x, tol=tol)
+                assert type(have) is type(want) and np.array_equal(have, want), (E, x, tol)
+            fast = fast_points(x, E.dim)
+            if fast is not None:  # the same array as the general validation, down to the strides
+                n_fast += 1
+                X, single = as_points(x, E.dim)
+                assert fast[1] == single and fast[0].strides == X.strides and fast[0].tobytes() == X.tobytes()
+    assert n_fast > 100  # the fast path was exercised
+
+
+@pytest.mark.parametrize("d", [1, 2, 3])
+def test_fast_membership_keeps_the_input_errors(d):
+    """NaN, inf, wrong sizes, complex and strings: the errors of the general validation, word for word."""
+    from setmem._membership import gauge_general
+
+    rng = np.random.default_rng(40 + d)
+    E = random_ellipsoid("generic", d, rng)[0]
+    bad = [np.full(d, np.nan), np.full((3, d), np.inf), np.zeros(d + 1), np.zeros((2, d + 1))]
+    bad.append(np.zeros((2, 2, d)))
+    bad += [np.zeros(d, dtype=complex), np.array(["a"] * d), np.zeros(0)]
+    big = np.zeros((40, d))
+    big[17, -1] = np.nan  # past the small-array loop: the ufunc check
+    bad.append(big)
+    for x in bad:
+        with pytest.raises((ValueError, TypeError)) as ref:
+            gauge_general(E.center, E.eig, x)
+        for call in (E.gauge, E.contains):
+            with pytest.raises(ref.type) as got:
+                call(x)
+            assert str(got.value) == str(ref.value)
