@@ -16,7 +16,6 @@ from __future__ import annotations
 import warnings
 from typing import Any
 
-import cvxpy as cp
 import numpy as np
 
 from .errors import InfeasibleStepError, SolverAccuracyWarning
@@ -67,6 +66,8 @@ class FluxStep:
         if N < 1 or d < 1 or m < 0:
             raise ValueError(f"need n_pursuers >= 1, dim >= 1, n_halfplanes >= 0; got {N}, {d}, {m}")
         self.n_pursuers, self.dim, self.n_halfplanes = N, d, m
+        import cvxpy as cp  # imported when first built: `import pursuit` stays light
+
         self._U = cp.Variable((N, d))
         self._z = cp.Parameter((N, d))
         self._v = cp.Parameter(N, nonneg=True)
@@ -117,6 +118,8 @@ class FluxStep:
             for i in range(self.n_pursuers):
                 self._G[i].value = G[i]
                 self._h[i].value = h[i]
+        import cvxpy as cp  # imported when first solved: `import pursuit` stays light
+
         try:
             self.problem.solve(solver=cp.CLARABEL, **_TIGHT)
         except cp.SolverError as exc:

@@ -45,7 +45,6 @@ import threading
 import warnings
 from typing import Any, cast
 
-import cvxpy as cp
 import numpy as np
 
 from setmem import Ellipsoid
@@ -113,6 +112,8 @@ class GuardStep:
         if N < 1 or d < 1 or m < 0:
             raise ValueError(f"need n_pursuers >= 1, dim >= 1, n_halfplanes >= 0; got {N}, {d}, {m}")
         self.shape = (N, d, m)
+        import cvxpy as cp  # imported when first built: `import pursuit` stays light
+
         self._U = cp.Variable((N, d))
         self._nom = cp.Parameter((N, d))
         self._n = cp.Parameter((N, d))
@@ -156,6 +157,8 @@ class GuardStep:
                 raise ValueError(f"this step has {m} half-planes per pursuer: pass G and h")
             for i in range(N):
                 self._G[i].value, self._h[i].value = G[i], h[i]
+        import cvxpy as cp  # imported when first solved: `import pursuit` stays light
+
         try:
             self.problem.solve(solver=cp.CLARABEL, **_TIGHT)
         except cp.SolverError as exc:

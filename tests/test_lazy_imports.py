@@ -36,9 +36,8 @@ def test_import_setmem_does_not_import_the_solvers():
 
 
 def test_import_pursuit_does_not_import_the_solvers():
-    out = _run("import setmem, pursuit\n" + _LOADED).strip()
-    if out != "[]":  # pursuit.flux_step / pursuit.guarded pose their own cvxpy problems
-        pytest.xfail(f"pursuit still imports {out} at start-up (pursuit/flux_step.py, guarded.py)")
+    # pursuit.flux_step / pursuit.guarded import cvxpy when they first build their problems
+    assert _run("import setmem, pursuit\n" + _LOADED).strip() == "[]"
 
 
 def test_closed_form_steps_and_membership_do_not_import_the_solvers():
@@ -74,9 +73,7 @@ def test_a_reproduce_episode_does_not_import_the_solvers(tmp_path):
     """
     lines = _run(code + _LOADED).strip().splitlines()
     before, after = (line for line in lines if line.startswith("["))
-    assert after == before  # the episode imports no solver that start-up did not
-    if before != "[]":
-        pytest.xfail(f"pursuit imports {before} at start-up (pursuit/flux_step.py, guarded.py)")
+    assert before == "[]" and after == before  # neither start-up nor the closed-form episode
 
 
 def test_the_solver_paths_still_work_after_the_lazy_import():

@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import special
 
 from .._validation import FloatArray
 
@@ -32,6 +31,8 @@ def gauge2_rows(c: FloatArray, w: FloatArray, V: FloatArray, X: FloatArray) -> F
 
 def log_volume_rows(w: FloatArray) -> FloatArray:
     """``log vol`` per member (``-inf`` for a flat one), from eigenvalues ``(K, n)``."""
+    from scipy import special  # imported when first needed: `import setmem` stays light
+
     n = w.shape[1]
     with np.errstate(divide="ignore"):
         out = 0.5 * np.log(np.maximum(w, 1e-300)).sum(axis=1) - float(special.gammaln(n / 2 + 1))
