@@ -66,7 +66,7 @@ class FluxStep:
         if N < 1 or d < 1 or m < 0:
             raise ValueError(f"need n_pursuers >= 1, dim >= 1, n_halfplanes >= 0; got {N}, {d}, {m}")
         self.n_pursuers, self.dim, self.n_halfplanes = N, d, m
-        import cvxpy as cp  # imported when first built: `import pursuit` stays light
+        import cvxpy as cp  # here, not at the top: `import pursuit` stays light
 
         self._U = cp.Variable((N, d))
         self._z = cp.Parameter((N, d))
@@ -118,7 +118,7 @@ class FluxStep:
             for i in range(self.n_pursuers):
                 self._G[i].value = G[i]
                 self._h[i].value = h[i]
-        import cvxpy as cp  # imported when first solved: `import pursuit` stays light
+        import cvxpy as cp
 
         try:
             self.problem.solve(solver=cp.CLARABEL, **_TIGHT)

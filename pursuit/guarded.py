@@ -112,7 +112,7 @@ class GuardStep:
         if N < 1 or d < 1 or m < 0:
             raise ValueError(f"need n_pursuers >= 1, dim >= 1, n_halfplanes >= 0; got {N}, {d}, {m}")
         self.shape = (N, d, m)
-        import cvxpy as cp  # imported when first built: `import pursuit` stays light
+        import cvxpy as cp  # here, not at the top: `import pursuit` stays light
 
         self._U = cp.Variable((N, d))
         self._nom = cp.Parameter((N, d))
@@ -157,7 +157,7 @@ class GuardStep:
                 raise ValueError(f"this step has {m} half-planes per pursuer: pass G and h")
             for i in range(N):
                 self._G[i].value, self._h[i].value = G[i], h[i]
-        import cvxpy as cp  # imported when first solved: `import pursuit` stays light
+        import cvxpy as cp
 
         try:
             self.problem.solve(solver=cp.CLARABEL, **_TIGHT)
