@@ -15,24 +15,20 @@ Then ``sum_i z_i^T u_i <= -delta sum_i v_i |z_i| <= 0``, and with the
 estimate held fixed (between measurements) ``dA_E/dt <= 0`` (Theorem 1,
 Lemma 1 for a moving ``mu``).  Each pursuer needs only its own ``z_i``.
 
-First order (``PursuitConfig.substeps`` shrinks the ``O(dt^2)`` term).
-Measured (``benchmarks/compare_guarded.py``, 20 episodes, scenario seed 2026 /
-episode seed 7, variants tuned on 1000 / 1): in the plane the cell is
-unbounded in 45-93 % of decisions, the guard is idle there, and the
-``capture_radius`` switch (the paper's step while the estimate is large) is
-what recovers area_min's capture rate at small capture radii.  In an arena the
-cell is always bounded (0 % fallback) and the switch only slows the team to
-area_min's pace (square:80, f 0.4 / r_cap 5: median 59.5 against point
-Voronoi's 17).  There the best rule was ``nominal="pure_pursuit"``,
-``decrease=0``: straight at ``mu`` minus the component that would grow ``A_E`` (the
-guard, not the nominal, keeps the gaps closed).  Square:80, 20/20 captured in
-every cell: f 0.4 / r_cap 5, median 18.5 (area_max; point Voronoi 17, area_min
-60.5) and 16.5 (random_walk; 14.5, and 183 with 17/20); f 0.1 / r_cap 1: 25
-and 17.5 (34.5, 19.5; 30.5, 20.5); r_cap 2: 22 and 16 (26, 16; 23.5, 17).  It
-misses the 1.1x time target against the random walk at f 0.4 (1.14x).  In the
-plane it falls back in 96-97 % of decisions, so ``make_policy`` uses it only
-in an arena and keeps the switch in the plane.  ``schedule="ramp"`` and
-``nominal="safe_centroid"`` were slower (tuning seed).
+First order (``PursuitConfig.substeps`` shrinks the ``O(dt^2)`` term). Measured
+(``benchmarks/compare_guarded.py``, 20 episodes, scenario seed 2026 / episode seed 7, variants tuned
+on 1000 / 1): in the plane the cell is unbounded in 45-93 % of decisions, the guard is idle there,
+and the ``capture_radius`` switch (the paper's step while the estimate is large) is what recovers
+area_min's capture rate at small capture radii. In an arena the cell is always bounded (0 %
+fallback) and the switch only slows the team to area_min's pace (square:80, f 0.4 / r_cap 5: median
+59.5 against point Voronoi's 17). There the best rule was ``nominal="pure_pursuit"``,
+``decrease=0``: straight at ``mu`` minus the component that would grow ``A_E`` (the guard, not the
+nominal, keeps the gaps closed). Square:80, 20/20 captured in every cell: f 0.4 / r_cap 5, median
+18.5 (area_max; point Voronoi 17, area_min 60.5) and 16.5 (random_walk; 14.5, and 183 with 17/20); f
+0.1 / r_cap 1: 25 and 17.5 (34.5, 19.5; 30.5, 20.5); r_cap 2: 22 and 16 (26, 16; 23.5, 17). It
+misses the 1.1x time target against the random walk at f 0.4 (1.14x). In the plane it falls back in
+96-97 % of decisions, so ``make_policy`` uses it only in an arena and keeps the switch in the plane.
+``schedule="ramp"`` and ``nominal="safe_centroid"`` were slower (tuning seed).
 
 Without half-planes the projection has a closed form
 (:func:`project_ball_halfspace`); with them it is one parametrised cvxpy
