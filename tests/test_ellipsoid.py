@@ -344,14 +344,17 @@ def _queries(E, c, L, rng, n):
     return Q
 
 
-@pytest.mark.parametrize("d", [2, pytest.param(3, marks=pytest.mark.slow)])
-def test_closest_point_newton_vs_socp(d):
+@pytest.mark.parametrize(
+    "d,n",
+    [(2, 20), pytest.param(2, 60, marks=pytest.mark.slow), pytest.param(3, 60, marks=pytest.mark.slow)],
+)
+def test_closest_point_newton_vs_socp(d, n):
     """Newton and SOCP agree to NEWTON_SOCP_RTOL * max(1, |q - c|); prints the largest gap."""
     rng = np.random.default_rng(1100 + d)
     worst, worst_kind, bad = 0.0, None, []
     for kind in (*KINDS, "segment"):
         E, c, L = random_ellipsoid(kind, d, rng)
-        Q = _queries(E, c, L, rng, 60)
+        Q = _queries(E, c, L, rng, n)
         Pn = E.closest_point(Q, method="newton")
         Ps = E.closest_point(Q, method="socp")
         scale = np.maximum(1.0, np.linalg.norm(Q - c, axis=1))

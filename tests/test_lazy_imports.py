@@ -60,6 +60,7 @@ def test_closed_form_steps_and_membership_do_not_import_the_solvers():
     assert _run(code + _LOADED).strip() == "[]"
 
 
+@pytest.mark.slow  # a whole reproduce run in a fresh interpreter
 def test_a_reproduce_episode_does_not_import_the_solvers(tmp_path):
     """One scenario of ``python -m pursuit reproduce`` (closed-form filter) poses no SDP or SOCP."""
     out = str(tmp_path / "r")
