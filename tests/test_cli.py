@@ -198,7 +198,7 @@ def test_arena_and_noise_model_reach_the_episodes(tmp_path, capsys):
 
 def test_uniform_results_block(tmp_path, capsys):
     """``results.<policy>.<evader>`` of summary.json, recomputed from the same episodes run here."""
-    from scipy.stats import binomtest
+    from _results_judge import check_capture_cell
 
     from pursuit.scenarios import ScenarioSpec
     from pursuit.sensing import Sensing
@@ -225,19 +225,8 @@ def test_uniform_results_block(tmp_path, capsys):
             for k in set(UNIFORM_KEYS) & set(base):
                 assert v[k] == base[k]
             eps = batch.select(pol, ev)
-            times = [e.capture_time for e in eps if e.captured]
-            assert v["episodes"] == 2 and v["timeouts"] == 2 - len(times)
-            ci = binomtest(len(times), 2).proportion_ci(method="wilson")
-            assert v["capture_rate_ci"] == pytest.approx([ci.low, ci.high], abs=1e-9)
-            seen.add(bool(times))
-            if not times:
-                assert v["median_capture_time"] is None and v["median_capture_time_ci"] is None
-                continue
-            assert v["median_capture_time"] == pytest.approx(np.median(times))
-            # the percentile bootstrap by hand: 4000 resamples from default_rng(0)
-            idx = np.random.default_rng(0).integers(0, len(times), size=(4000, len(times)))
-            meds = np.median(np.asarray(times)[idx], axis=1)
-            assert v["median_capture_time_ci"] == pytest.approx(list(np.quantile(meds, [0.025, 0.975])))
+            assert len(eps) == 2
+            seen.add(check_capture_cell(v, eps))
     assert seen == {True, False}  # both kinds of cell were checked
 
 

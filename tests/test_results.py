@@ -358,7 +358,7 @@ def test_summary_object(batch):
 
 def test_uniform_results_block(batch):
     """``results.<policy>.<evader>``: counts by hand, Wilson by scipy, the bootstrap interval by hand."""
-    from scipy.stats import binomtest
+    from _results_judge import check_capture_cell
 
     from pursuit.results_summary import UNIFORM_KEYS, results_block
 
@@ -370,20 +370,11 @@ def test_uniform_results_block(batch):
             eps = batch.select(pol, ev)
             times = [e.capture_time for e in eps if e.captured]
             assert list(v) == list(UNIFORM_KEYS)
-            assert v["episodes"] == len(eps) == 2 and v["timeouts"] == 2 - len(times)
-            assert v["capture_rate"] == len(times) / 2
-            ci = binomtest(len(times), 2).proportion_ci(method="wilson")
-            assert v["capture_rate_ci"] == pytest.approx([ci.low, ci.high], abs=1e-9)
+            assert len(eps) == 2 and v["capture_rate"] == len(times) / 2
+            check_capture_cell(v, eps)
             assert v["fallback_fraction"] == pytest.approx(np.mean(np.concatenate([e.fallback for e in eps])))
             inc = [e.max_area_increase for e in eps if not math.isnan(e.max_area_increase)]
             assert v["max_area_increase_between_updates"] == (max(inc) if inc else None)
-            if not times:
-                assert v["median_capture_time"] is None and v["median_capture_time_ci"] is None
-                continue
-            assert v["median_capture_time"] == pytest.approx(np.median(times))
-            idx = np.random.default_rng(0).integers(0, len(times), size=(4000, len(times)))
-            meds = np.median(np.asarray(times)[idx], axis=1)
-            assert v["median_capture_time_ci"] == pytest.approx(list(np.quantile(meds, [0.025, 0.975])))
     _strict(pursuit._json.dumps(block))
 
 
